@@ -16,7 +16,7 @@ from smctl.canbits import frame_bit_length  # noqa: E402
 from smctl.runcmd import prepare  # noqa: E402
 
 
-def main(repeats=3):
+def main(repeats=5):
     spec, text, res = prepare(ROOT / "experiments" / "fig4_compliance.yaml")
     walls, cpus = [], []
     for _ in range(repeats):

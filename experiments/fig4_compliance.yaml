@@ -16,7 +16,8 @@ plant:
   torque_constant: [5.0, 5.0]    # N m/A, choice: 20 A gives 100 N m, enough to hold 4 kg at 1 m
   gravity: 9.81
   initial_position: [2.0794931686378844, -1.2661036727794988]   # choice: tip at (0.2, 1.6) m, elbow right
-  integration_step: 2.5e-4
+  integration_step: 1.0e-3   # s; choice: one RK4 step per control tick; against 1.25e-4 the tip moves < 1e-4 m
+                             # and the contact force < 0.01 N differently, as with 2.5e-4 (tests/test_workspace.py)
   mass_changes:
     - {time: 3.0, link: 1, mass: 4.0}   # paper
   walls:

@@ -146,6 +146,7 @@ class ArmPlant:
         self.walls = list(walls)
         self.mass_changes = sorted(mass_changes)  # (time, link, mass)
         self.force = [0.0, 0.0]
+        self._wall_terms = None  # _advance2's view of the walls (they do not change during a run)
 
     def load_current(self, t):
         return 0.0
@@ -162,26 +163,6 @@ class ArmPlant:
 
     def _f(self, t, q, qd, tau):
         return self.model.accel(q, qd, tau, self.contact_force(t, q, qd))
-
-    def _f2(self, t, q1, q2, v1, v2, tau1, tau2):
-        """Two links: tip kinematics, walls and the closed-form dynamics in scalars (same maths as
-        the generic path, which tests/test_arm.py checks it against)."""
-        model = self.model
-        l1, l2 = model.l
-        c1, s1 = math.cos(q1), math.sin(q1)
-        c12, s12 = math.cos(q1 + q2), math.sin(q1 + q2)
-        fx = fy = 0.0
-        if self.walls:
-            w12 = v1 + v2
-            pos = (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)
-            vel = (-l1 * s1 * v1 - l2 * s12 * w12, l1 * c1 * v1 + l2 * c12 * w12)
-            for w in self.walls:
-                f = w.force(t, pos[w.axis], vel[w.axis])
-                if w.axis:
-                    fy += f
-                else:
-                    fx += f
-        return model.accel_scalars(q1, q2, v1, v2, tau1, tau2, fx, fy, c1, s1, c12, s12)
 
     def advance(self, t, dt, us):
         while self.mass_changes and self.mass_changes[0][0] <= t + 1e-12:
@@ -214,23 +195,73 @@ class ArmPlant:
         self.force = list(self.contact_force(t + dt, q, qd))
 
     def _advance2(self, t, h, n, tau1, tau2):
-        f = self._f2
+        """RK4 of the two-link closed form with the walls, fused into one function of scalars.
+
+        The same maths as ``Arm2.accel_scalars`` and ``Wall.force`` (tests/test_arm.py checks this
+        path against the generic integration); the mass-matrix constants are computed once per call.
+        """
+        model = self.model
+        l1, l2 = model.l
+        m1, m2 = model.m
+        g0 = model.g0
+        jr1, jr2 = model.jr
+        A = (m1 + m2) * l1 * l1 + m2 * l2 * l2 + jr1  # M11 = A + 2 B cos q2
+        B = m2 * l1 * l2  # M12 = D + B cos q2, Coriolis h = B sin q2
+        D = m2 * l2 * l2
+        M22 = D + jr2
+        G1 = (m1 + m2) * g0 * l1
+        G2 = m2 * g0 * l2
+        walls = self._wall_terms
+        if walls is None or len(walls) != len(self.walls):
+            walls = self._wall_terms = tuple((w.axis, w.side, w.H, w.k, w.rate, w.position0,
+                                              w.position if w.steps else None) for w in self.walls)
+        cos, sin = math.cos, math.sin
+
+        def accel(ts, q1, q2, v1, v2):
+            c1, s1 = cos(q1), sin(q1)
+            c12, s12 = cos(q1 + q2), sin(q1 + q2)
+            c2, s2 = cos(q2), sin(q2)
+            fx = fy = 0.0
+            for axis, side, H, kd, rate, z0, position in walls:
+                w12 = v1 + v2
+                if axis:
+                    z, zd = l1 * s1 + l2 * s12, l1 * c1 * v1 + l2 * c12 * w12
+                else:
+                    z, zd = l1 * c1 + l2 * c12, -l1 * s1 * v1 - l2 * s12 * w12
+                dz = side * (z - (z0 + rate * ts if position is None else position(ts)))  # penetration
+                if dz > 0.0:
+                    f = 1.0 + kd * (side * (zd - rate))
+                    if f > 0.0:
+                        if axis:
+                            fy += -side * H * f * dz**1.5
+                        else:
+                            fx += -side * H * f * dz**1.5
+            M12 = D + B * c2
+            M11 = A + 2.0 * B * c2
+            hc = B * s2
+            r1 = tau1 - (-hc * (2.0 * v1 * v2 + v2 * v2) + G1 * c1 + G2 * c12) + (-l1 * s1 - l2 * s12) * fx \
+                + (l1 * c1 + l2 * c12) * fy
+            r2 = tau2 - (hc * v1 * v1 + G2 * c12) + (-l2 * s12) * fx + (l2 * c12) * fy
+            det = M11 * M22 - M12 * M12
+            return (M22 * r1 - M12 * r2) / det, (M11 * r2 - M12 * r1) / det
+
         q1, q2 = self.q
         v1, v2 = self.qd
         hh = 0.5 * h
+        h6 = h / 6.0
         for i in range(n):
             ti = t + i * h
-            a11, a12 = f(ti, q1, q2, v1, v2, tau1, tau2)
+            a11, a12 = accel(ti, q1, q2, v1, v2)
             b1, b2 = v1 + hh * a11, v2 + hh * a12
-            a21, a22 = f(ti + hh, q1 + hh * v1, q2 + hh * v2, b1, b2, tau1, tau2)
+            a21, a22 = accel(ti + hh, q1 + hh * v1, q2 + hh * v2, b1, b2)
             c1, c2 = v1 + hh * a21, v2 + hh * a22
-            a31, a32 = f(ti + hh, q1 + hh * b1, q2 + hh * b2, c1, c2, tau1, tau2)
+            a31, a32 = accel(ti + hh, q1 + hh * b1, q2 + hh * b2, c1, c2)
             d1, d2 = v1 + h * a31, v2 + h * a32
-            a41, a42 = f(ti + h, q1 + h * c1, q2 + h * c2, d1, d2, tau1, tau2)
-            q1 += h / 6.0 * (v1 + 2 * b1 + 2 * c1 + d1)
-            q2 += h / 6.0 * (v2 + 2 * b2 + 2 * c2 + d2)
-            v1 += h / 6.0 * (a11 + 2 * a21 + 2 * a31 + a41)
-            v2 += h / 6.0 * (a12 + 2 * a22 + 2 * a32 + a42)
+            a41, a42 = accel(ti + h, q1 + h * c1, q2 + h * c2, d1, d2)
+            q1 += h6 * (v1 + 2 * b1 + 2 * c1 + d1)
+            q2 += h6 * (v2 + 2 * b2 + 2 * c2 + d2)
+            v1 += h6 * (a11 + 2 * a21 + 2 * a31 + a41)
+            v2 += h6 * (a12 + 2 * a22 + 2 * a32 + a42)
         self.q = [q1, q2]
         self.qd = [v1, v2]
         self.force = list(self.contact_force(t + n * h, self.q, self.qd))

@@ -95,6 +95,7 @@ class WsHost:
         self.m = {n: db.get_message_by_name(f"Axis{ax}_{n}") for n in
                   ("ParamWrite", "ParamCommit", "SetState", "WsSetpoint", "WsCommand")}
         self.heartbeats = 0
+        self._id_setpoint = P.can_id(node_id, P.CMD_WS_SETPOINT)
 
     def _send(self, t_ns, name, strict=True, **sig):
         m = self.m[name]
@@ -122,10 +123,11 @@ class WsHost:
         """Each cycle: the tip reference; the command (force references, modes) when it changes."""
         x = self.refs[0](t_ref)[0]
         y = self.refs[1](t_ref)[0]
-        # cyclic frame: range-checked here, so cantools' per-signal validation can be skipped
+        # cyclic frame: saturated to its int32 signals and packed with the protocol's struct layout
+        # (the DBC's WsSetpoint is generated from it; tests/test_protocol.py checks they agree)
         X = min(max(round(x / WS_LSB), -(1 << 31)), (1 << 31) - 1)
         Y = min(max(round(y / WS_LSB), -(1 << 31)), (1 << 31) - 1)
-        self._send(t_ns, "WsSetpoint", strict=False, X=X, Y=Y)
+        self.bus.send(t_ns, "host", self._id_setpoint, P.FMT_WS_SETPOINT.pack(X, Y))
         forces, modes = self.command(t_ref) if self.schedules else (self.forces, self.modes)
         cmd = (round(forces[0] / F_LSB), round(forces[1] / F_LSB), modes[0], modes[1])
         if cmd != self._last_cmd:

@@ -10,7 +10,7 @@ import yaml
 
 from firmware_model.trig import cos_q30, sin_q30
 from smctl.mcaplog import open_run
-from smctl.runcmd import execute, prepare
+from smctl.runcmd import execute, prepare, prepare_data
 from smctl.wslaws import FloatWorkspace2
 
 from conftest import EXPERIMENTS
@@ -78,6 +78,29 @@ def test_fig4_meets_its_claims(fig4):
     # the x force follows the receding wall at its reference to the end
     f = [(-1) * msg["force"] for _, _, msg in log.messages(["/axis0/plant"]) if msg["t"] > 5.0]
     assert abs(np.mean(f) - 10.0) < 0.05
+
+
+def test_fig4_integration_step_is_converged(tmp_path):
+    """The spec's RK4 step (one per 1 ms tick) against 1/8 of it, through the contacts in x and y and the
+    floor's drop (first 2.5 s): the tip and the contact forces are the same within what the claims resolve."""
+    data = yaml.safe_load((EXPERIMENTS / "fig4_compliance.yaml").read_text())
+    assert data["plant"]["integration_step"] == 1e-3
+    runs = {}
+    for h in (1e-3, 1.25e-4):
+        data["duration"] = 2.5
+        data["plant"]["integration_step"] = h
+        spec, text, res = prepare_data(data, f"fig4 h={h:g}")
+        out = tmp_path / f"h{h:g}"
+        out.mkdir()
+        summary = execute(spec, text, res, out)
+        assert summary["status"] == "ok"
+        runs[h] = {i: np.array([(m["position"], m["force"]) for _, _, m in open_run(out).messages([f"/axis{i}/plant"])])
+                   for i in (0, 1)}
+    for i in (0, 1):
+        a, b = runs[1e-3][i], runs[1.25e-4][i]
+        assert a.shape == b.shape and np.max(np.abs(b[:, 1])) > 5.0  # contact in this direction happened
+        assert np.max(np.abs(a[:, 0] - b[:, 0])) < 1e-4  # m
+        assert np.max(np.abs(a[:, 1] - b[:, 1])) < 0.01  # N
 
 
 def test_force_law_theory_linear_zone(tmp_path):
