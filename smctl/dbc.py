@@ -27,9 +27,10 @@ _INT_CODES = {(8, False): "B", (8, True): "b", (16, False): "H", (16, True): "h"
               (32, False): "I", (32, True): "i", (64, False): "Q", (64, True): "q"}
 
 
-def fast_decoder(message):
+def fast_decoder(message, with_id=False):
     """``f(data) -> {signal: physical value}`` equal to ``message.decode(data, decode_choices=False)``
     (same values, same types, same key order) for a data length of at least ``message.length``,
+    or, with ``with_id``, ``{"id": message.frame_id, **that}`` (a log record's body in one dict);
     built with ``struct`` from the signal definitions; ``None`` if the message is not of the plain
     kind this handles: no container, no multiplexing, every signal a byte-aligned little-endian
     8/16/32/64-bit integer with an identity or linear conversion (no float signals, no choices),
@@ -89,8 +90,12 @@ def fast_decoder(message):
         unpack_src = f"r = unpack(data, 0)\n    v = ({perm},)"
     else:
         unpack_src = "v = unpack(data, 0)"
+    if with_id:
+        if any(s.name == "id" for s in signals):
+            return None
+        exprs.insert(0, "'id': FRAME_ID")
     src = f"def decode(data):\n    {unpack_src}\n    return {{{', '.join(exprs)}}}\n"
-    ns = dict(consts, unpack=st.unpack_from)
+    ns = dict(consts, unpack=st.unpack_from, FRAME_ID=message.frame_id)
     exec(src, ns)  # noqa: S102 - code built from the DBC's signal layout, names passed as constants
     return ns["decode"]
 

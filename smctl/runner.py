@@ -26,7 +26,7 @@ from firmware_model.registers import IREF_Q, POS_BITS_PER_REV
 from . import __version__, schemas
 from .canbits import frame_bit_length, worst_case_bits
 from .canbus import TimedBus
-from .dbc import Decoder, dbc_text, load_dbc
+from .dbc import Decoder, dbc_text, fast_decoder, load_dbc
 from .derived import Resolved
 from .host import Host
 from .laws import FloatEq17, FloatEq42, FloatSign
@@ -174,8 +174,7 @@ class RunIO:
         self.stats = {"frames": 0}
         self._w_frames = log.writer_for(self.ch_frames)
         self._w_pairs = {}  # decoded frame id -> pair writer (/can/frames, its /can/decoded channel)
-        self._parts = {}  # (id, data, sender) -> _frame_parts
-        self._sender_json = {}
+        self._routes = {}  # (id, sender, length) -> _route
         self.bus = TimedBus(spec.can.bitrate, ["host", "drive"], interface=spec.can.interface,
                             channel=spec.can.channel, on_frame=self.on_frame)
 
@@ -183,73 +182,80 @@ class RunIO:
         self.log.log(self.ch_events, t_ns, {"timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000},
                                             "level": level, "message": message, "name": "smctl", "file": "", "line": 0})
 
-    # The CAN payloads as bytes, the dicts of _log_frame_dicts encoded. A standard data frame's
+    # The CAN payloads as bytes: the dicts of _log_frame_dicts, encoded. A standard data frame's
     # /can/frames message is
-    #   {"timestamp":{"sec":S,"nsec":N},  MID  "bits":B,"wait_ns":W}
-    # with MID = "id", "is_extended", "is_remote", "is_error", "dlc", "data", "sender" (fixed by
-    # the frame's id, data and sender; all ints, booleans and a string, so the bytes are exactly
-    # the logger's C JSON encoder's), and its /can/decoded message is
-    #   {"timestamp":{"sec":S,"nsec":N},  TAIL
-    # with TAIL the encoding of {"id": .., signals...} (encode_json_fast: the same values) without
-    # its opening brace. Cyclic frames repeat their payloads, so MID and TAIL are memoised on
-    # (id, data, sender).
-    _CACHE_SIZE = 16384
+    #   {"timestamp":{"sec":S,"nsec":N},"id":I,"is_extended":false,"is_remote":false,"is_error":false,
+    #    "dlc":L,"data":[...],"sender":"...","bits":B,"wait_ns":W}
+    # (all ints, booleans and a string: exactly the logger's C JSON encoder's bytes), and its
+    # /can/decoded message is {"timestamp":{"sec":S,"nsec":N}, then the encoding of
+    # {"id": I, signals...} (encode_json_fast: the same values) without its opening brace.
+    # Everything fixed by (id, sender, length) is baked into a per-route template once.
 
     _DATA_JSON = tuple(b"[" + b",".join([b"%d"] * n) + b"]" for n in range(9))
 
-    def _frame_parts(self, can_id, data, sender):
-        """(MID, TAIL, writer of /can/frames + the decoded channel) of a frame, (MID, None, None)
-        if it has no decoded message, or None if it is unusual (logged from dicts)."""
-        if data.__class__ is not bytes or len(data) > 8 or sender.__class__ is not str or can_id.__class__ is not int:
-            return None
-        sender_json = self._sender_json.get(sender)
-        if sender_json is None:
-            sender_json = self._sender_json[sender] = self._encode_json(sender).encode()
-        mid = (b'"id":%d,"is_extended":false,"is_remote":false,"is_error":false,"dlc":%d,"data":%b,"sender":%b,'
-               % (can_id, len(data), self._DATA_JSON[len(data)] % tuple(data), sender_json))
-        tail = w_pair = None
-        if self.dec is not None:
-            fast = self.dec._fast.get(can_id)  # Decoder.decode without its bookkeeping
-            if fast is not None and len(data) >= fast[1]:
-                name, signals = fast[0], fast[2](data)
+    def _route(self, can_id, sender, n):
+        """(template of /can/frames, body function or None, writer) for frames of this id, sender and
+        length: the writer is the pair writer of /can/frames and the decoded channel when the id has
+        one; ``body(data)`` gives the decoded message's dict, or None for a frame the DBC cannot
+        decode. False if such frames are unusual (logged from dicts)."""
+        if sender.__class__ is not str or can_id.__class__ is not int or not 0 <= can_id < 1 << 29 or n > 8:
+            route = False
+        else:
+            sender_json = self._encode_json(sender).encode().replace(b"%", b"%%")
+            tpl = (b'{"timestamp":{"sec":%%d,"nsec":%%d},"id":%d,"is_extended":false,"is_remote":false,'
+                   b'"is_error":false,"dlc":%d,"data":%%b,"sender":%b,"bits":%%d,"wait_ns":%%d}'
+                   % (can_id, n, sender_json))
+            body = None
+            dec = self.dec
+            if dec is not None and dec.message_name(can_id) is not None:
+                m = dec.db.get_message_by_frame_id(can_id)
+                body = fast_decoder(m, with_id=True) if n >= m.length else None
+                if body is None:
+                    def body(data, _cid=can_id, _decode=dec.decode):  # the Decoder's general path
+                        name, signals = _decode(_cid, data)
+                        if name is None:
+                            return None
+                        out = {"id": _cid}
+                        out.update(signals)
+                        return out
+                if any(sig.name in ("timestamp", "id") for sig in m.signals):
+                    route = False  # a signal shadowing a fixed field: the dict update decides
+                    self._routes[(can_id, sender, n)] = route
+                    return route
+            if body is None:
+                route = (tpl, None, self._w_frames)
             else:
-                name, signals = self.dec.decode(can_id, data)
-            if name is not None:
-                if "timestamp" in signals or "id" in signals:
-                    return None  # a signal shadowing a fixed field: the dict update decides
-                body = {"id": can_id}
-                body.update(signals)
-                tail = self.encode_json_fast(body)[1:]
                 w_pair = self._w_pairs.get(can_id)
                 if w_pair is None:
                     w_pair = self._w_pairs[can_id] = self.log.pair_writer(self.ch_frames, self.ch_decoded[can_id])
-        parts = (mid, tail, w_pair)
-        cache = self._parts
-        if len(cache) >= self._CACHE_SIZE:
-            cache.clear()
-        cache[(can_id, data, sender)] = parts
-        return parts
+                route = (tpl, body, w_pair)
+        self._routes[(can_id, sender, n)] = route
+        return route
 
     def on_frame(self, f, msg):
         t = f.end_ns
         self.stats["frames"] += 1
         can_id = f.can_id
         data = f.data
-        parts = self._parts.get((can_id, data, f.sender))
-        if parts is None:
-            parts = self._frame_parts(can_id, data, f.sender)
+        n = len(data)
+        route = self._routes.get((can_id, f.sender, n))
+        if route is None:
+            route = self._route(can_id, f.sender, n)
         # the message as received: one of TimedBus's own (a standard data frame, flags False,
         # as it built it) with the frame's ID and length
-        if (parts is not None and msg.__class__ is self._Message and msg.arbitration_id == can_id
-                and msg.dlc == len(data) and 0 <= t < 1 << 64):
-            mid, tail, w_pair = parts
+        if (route and data.__class__ is bytes and msg.__class__ is self._Message and msg.arbitration_id == can_id
+                and msg.dlc == n and 0 <= t < 1 << 64):
+            tpl, body_of, w = route
             sec, nsec = divmod(t, 1_000_000_000)
-            frame = (b'{"timestamp":{"sec":%d,"nsec":%d},%b"bits":%d,"wait_ns":%d}'
-                     % (sec, nsec, mid, f.bits, f.start_ns - f.ready_ns))
-            if tail is None:
+            frame = tpl % (sec, nsec, self._DATA_JSON[n] % tuple(data), f.bits, f.start_ns - f.ready_ns)
+            if body_of is None:
+                w(t, frame)
+                return
+            body = body_of(data)
+            if body is None:
                 self._w_frames(t, frame)
             else:
-                w_pair(t, frame, b'{"timestamp":{"sec":%d,"nsec":%d},%b' % (sec, nsec, tail))
+                w(t, frame, b'{"timestamp":{"sec":%d,"nsec":%d},%b' % (sec, nsec, self.encode_json_fast(body)[1:]))
         else:
             self._log_frame_dicts(f, msg)
 

@@ -68,3 +68,40 @@ def test_run_bus_load_is_the_logged_bus_time(small_run):
     syncs = [t for _, t, m in log.messages(["/can/frames"]) if m["id"] == 0x080 and t >= first_cycle]
     assert len(syncs) == 500
     assert all(b - a == 1_000_000 for a, b in zip(syncs, syncs[1:]))
+
+
+def test_frame_logging_fast_path_equals_the_dict_path(tmp_path):
+    """RunIO.on_frame writes each frame from per-route byte templates; RunIO._log_frame_dicts builds
+    the same messages as dicts for the logger's encoder. Every DBC message (random payloads, also
+    too short for its layout), an unknown ID, an empty frame and two senders: same messages read back."""
+    import random
+
+    from smctl.canbus import Frame, _Message
+    from smctl.dbc import load_dbc
+    from smctl.runcmd import prepare
+    from smctl.runner import RunIO
+
+    from conftest import EXPERIMENTS
+
+    spec, _, _ = prepare(EXPERIMENTS / "fig1c_eq42.yaml")
+    rnd = random.Random(7)
+    frames = []
+    for m in load_dbc().messages:
+        for n in {m.length, max(0, m.length - 1), 8}:
+            for _ in range(3):
+                frames.append((m.frame_id, bytes(rnd.randrange(256) for _ in range(n)), rnd.choice(["host", "drive"])))
+    frames += [(0x7FF, b"\x01\x02", "host"), (0x080, b"", "host"), (0x7FF, b"", "drive")]
+    logs = {}
+    for path in ("fast", "dicts"):
+        io = RunIO(spec, tmp_path / f"{path}.mcap")
+        for seq, (cid, data, sender) in enumerate(frames):
+            t = 1_000_000_007 * (seq + 1)
+            f = Frame(cid, data, sender, t - 5000, seq)
+            f.start_ns, f.end_ns, f.bits = t - 3000, t, 3000
+            msg = _Message.standard(cid, data, t / 1e9)
+            (io.on_frame if path == "fast" else io._log_frame_dicts)(f, msg)
+        io.bus.shutdown()
+        io.log.close()
+        logs[path] = [m for m in open_run(tmp_path / f"{path}.mcap").messages() if m[0].startswith("/can/")]
+    assert len(logs["fast"]) > len(frames)  # decoded messages too
+    assert logs["fast"] == logs["dicts"]
