@@ -43,6 +43,7 @@ from typing import Optional
 import typer
 
 from .errors import UserError
+from .sweepplot import OVERLAY_JOBS
 
 TRACE_MAX = 4000  # samples per point returned for the overlay plots
 
@@ -334,8 +335,18 @@ def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = No
     sweep = load_sweep(path)
     n = len(sweep.points)
     client = None
+    draw_pool = None  # with dask: local processes that draw the plots here, in parallel
     if scheduler:
-        client = dask_client(scheduler)
+        if plots and sweep.needs_trace:
+            # forked now, before the client starts its threads (a fork is cheap then; later only a
+            # forkserver would be safe, and it would import matplotlib again); idle until the plots
+            draw_pool, _, _ = _process_pool(max(1, min(OVERLAY_JOBS, os.cpu_count() or 1)), plots=True)
+        try:
+            client = dask_client(scheduler)
+        except BaseException:
+            if draw_pool is not None:
+                draw_pool.shutdown(wait=False, cancel_futures=True)
+            raise
         executor = client.get_executor(pure=False)
         desc = f"dask scheduler {scheduler}"
         stop = None
@@ -392,9 +403,10 @@ def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = No
                 results[t["index"]] = {"index": t["index"], "status": "cancelled", "metrics": {}, "trace": None,
                                        "error": "not run: the sweep was interrupted"}
         # The local pool's workers also draw the plots, in parallel (plain data in, pixels out). With
-        # dask they are drawn here: the traces are here already, and drawing them on the cluster was
-        # no faster (the round trips through the scheduler and the workers' threads eat the gain).
-        plot_pool = executor if client is None and not interrupted else None
+        # dask they are drawn on this machine, where the traces are already, by the local processes
+        # forked at the start (drawing them on the cluster was no faster: the round trips through the
+        # scheduler and the workers' threads ate the gain).
+        plot_pool = None if interrupted else (executor if client is None else draw_pool)
         return _report(sweep, out_dir, results, interrupted, desc, wall0, plots, plot_pool)
     finally:
         if bar is not None:
@@ -404,6 +416,8 @@ def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = No
         else:
             executor.shutdown(wait=False)
             client.close()
+        if draw_pool is not None:
+            draw_pool.shutdown(wait=not interrupted, cancel_futures=True)
 
 
 def _interrupt(executor, stop, futures, results, bar, sweep, local):

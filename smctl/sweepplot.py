@@ -46,6 +46,9 @@ def _labels(sweep, rows):
     return {r["index"]: ", ".join(f"{c} = {f(r.get(c))}" for c in varying) for r in rows}
 
 
+OVERLAY_JOBS = 4  # phase.png, and time.png's three panels
+
+
 def overlay_jobs(sweep, rows, traces):
     """The overlay figures as (render function, args) jobs; :func:`combine` turns their results
     into {file name: PNG bytes}. Arguments and results are plain data, so the jobs can run in worker

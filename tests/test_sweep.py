@@ -235,6 +235,7 @@ def test_process_pool_and_dask_give_identical_results(small_pool, dask_cluster, 
     b = (dsk.out_dir / "sweep.csv").read_text()
     assert a == b  # same parameters, seeds, metrics (to the last bit), statuses and errors
     assert len(_csv(dsk.out_dir / "sweep.csv")) == 4
+    assert dsk.files == pool.files and "time.png" in dsk.files  # the plots too (drawn by local processes)
 
 
 def test_fig2a_reaching_stage_shortens_as_d11_grows(tmp_path):
