@@ -115,8 +115,31 @@ def test_force_law_theory_linear_zone(tmp_path):
     assert math.exp(slope) == pytest.approx(1 - 1e-3 * 100.0, abs=0.03)
 
 
-def test_impedance_target_is_achieved(tmp_path):
-    summary, out = _run("impedance", tmp_path)
+@pytest.fixture(scope="module")
+def impedance(tmp_path_factory):
+    return _run("impedance", tmp_path_factory.mktemp("impedance"))
+
+
+def test_impedance_law_theory_linear_zone(impedance):
+    """The impedance manifold sigma = (D/K) e + de/dt + F/K (the firmware's, as logged) goes to zero
+    by (20), sigma(k) ~ (1 - T d) sigma(k-1): the tip starts 2 cm above its reference, pressed on
+    the floor, and the law is not saturated. Fit the decay over the first passage from 80 % to 2 %
+    of sigma(0)."""
+    summary, out = impedance
+    s = np.array([m["sigma"] for _, _, m in open_run(out).messages(["/axis1/fixed"])])
+    s0 = s[0]
+    assert abs(s0) > 0.1  # a real transient (m/s)
+    k = np.nonzero((np.abs(s) < 0.8 * abs(s0)) & (np.abs(s) > 0.02 * abs(s0)))[0]
+    k = k[: np.argmax(np.diff(k) > 5)] if np.any(np.diff(k) > 5) else k  # the first passage only
+    assert len(k) > 20
+    slope = np.polyfit(k, np.log(np.abs(s[k])), 1)[0]
+    data = yaml.safe_load((EXPERIMENTS / "impedance.yaml").read_text())
+    c = data["workspace"]["controller"]
+    assert math.exp(slope) == pytest.approx(1 - c["T"] * c["d"][1], abs=0.02)
+
+
+def test_impedance_target_is_achieved(impedance):
+    summary, out = impedance
     assert summary["status"] == "ok" and all(a["ok"] for a in summary["assertions"])
     data = yaml.safe_load((EXPERIMENTS / "impedance.yaml").read_text())
     D = data["workspace"]["directions"][1]["stiffness"]
