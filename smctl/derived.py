@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field
 
 from firmware_model import protocol as P
+from firmware_model.registers import POS_BITS_PER_REV, WS_CAN_POS_Q
 from firmware_model.params import CompileError, Compiled, Design, compile_design
 
 from .canbits import worst_case_bits
@@ -199,6 +200,31 @@ def _check_cycle(spec, file, host_ns, bit_ns, n_nodes, setpoint_bytes, setpoints
             f"(now {div}), a higher can.bitrate or a longer can.host_period")
 
 
+
+def reference_bounds(ref):
+    """(largest |position|, largest |velocity|) a reference of this spec can take (make_reference's cases)."""
+    off = abs(ref.offset)
+    if ref.kind in ("cosine", "sine"):
+        return off + abs(ref.amplitude), abs(ref.amplitude) * 2.0 * math.pi * ref.frequency
+    if ref.kind == "step":
+        return max(off, abs(ref.offset + ref.position)), 0.0
+    if ref.kind == "ramp":
+        return max(off, abs(ref.offset + ref.position)), ref.rate
+    return off, 0.0
+
+
+def _check_reference_range(file, field, ref, lsb, unit, velocity=True):
+    """A reference the Setpoint frame's int32 signals (scale ``lsb``) cannot carry is bad input."""
+    limit = (2**31 - 1) * lsb
+    pos, vel = reference_bounds(ref)
+    if pos > limit:
+        raise UserError(file, field, f"expected a reference within +-{limit:.6g} {unit} (the Setpoint frame's "
+                                     f"int32 at {lsb:.6g} {unit} per count), got up to {pos:g} {unit}")
+    if velocity and vel > limit:
+        raise UserError(file, field, f"expected a reference velocity within +-{limit:.6g} {unit}/s (the Setpoint "
+                                     f"frame's int32), got up to {vel:g} {unit}/s")
+
+
 def resolve(spec: Spec, file, runs_on: str | None = None) -> Resolved:
     """Check a validated spec further and compute everything a run needs."""
     if spec.workspace is not None:
@@ -227,6 +253,7 @@ def resolve(spec: Spec, file, runs_on: str | None = None) -> Resolved:
         prefix = "" if single else f"axes.{i}."
         if ax.reference.time >= spec.duration:
             raise UserError(file, f"{prefix}reference.time", f"expected a start time before the end of the run ({spec.duration} s)")
+        _check_reference_range(file, f"{prefix}reference", ax.reference, 2.0 * math.pi / 2**POS_BITS_PER_REV, "rad")
         axes.append(_resolve_axis(spec, file, i, ax, runs_on, T_ns, gains[i], prefix))
 
     # bus load, worst-case stuffing (Davis et al.): per host cycle plus heartbeats
@@ -301,6 +328,8 @@ def resolve_workspace(spec: Spec, file, runs_on=None) -> Resolved:
                 raise UserError(file, f"workspace.controller.{name}",
                                 f"expected |1 - T*d| < 1 in {dname}: 0 < d < {2.0 / c.T:g} 1/s, got {val}")
         dspec = ws.directions[i]
+        _check_reference_range(file, f"workspace.directions.{i}.reference", dspec.reference, 2.0**-WS_CAN_POS_Q, "m",
+                               velocity=False)
         if dspec.mode == "impedance":
             if dspec.stiffness <= 0 or dspec.damping <= 0:
                 raise UserError(file, f"workspace.directions.{i}.damping", "expected positive stiffness and damping for mode impedance")

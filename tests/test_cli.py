@@ -49,6 +49,10 @@ BAD = {
     "eq17_on_firmware": (_spec(**{"controller.law": "eq17", "controller.runs_on": "fixed"}), "controller.runs_on"),
     "not_a_mapping": ("- 1\n- 2\n", "mapping"),
     "missing_controller": (_spec(controller=None), "controller"),
+    # the Setpoint frame carries int32 counts of 2 pi / 2**24 rad: +-804 rad
+    "reference_beyond_setpoint": (_spec(**{"reference.offset": 900.0}), "reference"),
+    "reference_velocity_beyond_setpoint": (_spec(**{"reference.kind": "sine", "reference.amplitude": 1.0,
+                                                     "reference.frequency": 200.0}), "reference"),
 }
 
 
