@@ -48,6 +48,8 @@ __all__ = [
     "parse_signal",
     "register",
     "UNITS",
+    "WS_UNITS",
+    "is_workspace",
 ]
 
 AXIS_TOPIC = re.compile(r"^/axis(\d+)/(plant|fixed|float)$")
@@ -63,11 +65,27 @@ UNITS: Dict[str, Dict[str, str]] = {
 }
 
 
-def unit_of(topic: str, fld: str) -> str:
-    """SI unit of ``topic.field`` by the contract ("" when unknown)."""
+# A work-space run's axes are the tip's directions x and y: lengths in m, forces in N; sigma is the
+# tracking manifold's (m/s) or, in the force branch, the force error (N).
+_WS_LAW = {"error": "m", "sigma": "m/s | N", "force": "N", "position": "m", "branch": "-", "force_raw": "LSB"}
+WS_UNITS: Dict[str, Dict[str, str]] = {
+    "plant": {**UNITS["plant"], "position": "m", "velocity": "m/s", "reference": "m", "force": "N",
+              "joint_position": "rad", "sigma": "-"},
+    "fixed": {**UNITS["fixed"], **_WS_LAW},
+    "float": {**UNITS["float"], **_WS_LAW},
+}
+
+
+def is_workspace(meta: dict) -> bool:
+    """Whether a run's ``smctl.run`` metadata says it is a work-space run."""
+    return "workspace" in (meta.get("law"), meta.get("firmware_law"))
+
+
+def unit_of(topic: str, fld: str, workspace: bool = False) -> str:
+    """SI unit of ``topic.field`` by the contract ("" when unknown); ``workspace`` for a work-space run."""
     m = AXIS_TOPIC.match(topic)
     if m:
-        return UNITS[m.group(2)].get(fld, "")
+        return (WS_UNITS if workspace else UNITS)[m.group(2)].get(fld, "")
     return ""
 
 
@@ -412,7 +430,8 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
             bits = None
             if max_lsb is not None:
                 bits = math.log2(max_lsb) if max_lsb >= 1 else 0.0
-            signals.append(ShadowSignal(a, sig, UNITS["fixed"].get(sig, ""), n, mx, rms, at, lsb_field, lsb,
+            signals.append(ShadowSignal(a, sig, unit_of(f"/axis{a}/fixed", sig, is_workspace(r.meta)), n, mx, rms, at,
+                                        lsb_field, lsb,
                                         max_lsb, rms_lsb, bits))
     warnings = r.warnings()
     # the 1-LSB contract holds for law (42) with base: measured; a sign law's output jumps by 2F
@@ -659,7 +678,7 @@ def compare_runs(run_a, run_b, signals: Optional[Iterable[str]] = None, abs_tol:
         tB = xb.col("t") if use_t else (xb.lt - rb.t0_ns) / 1e9
         a = xa.col(fld)
         b = xb.col(fld)
-        results.append(_compare_signal(f"{topic}.{fld}", unit_of(topic, fld), tA, a, tB, b,
+        results.append(_compare_signal(f"{topic}.{fld}", unit_of(topic, fld, is_workspace(ra.meta)), tA, a, tB, b,
                                        abs_tol, rel_tol, time_tol))
     warnings = ra.warnings() + ([] if rb.log.path == ra.log.path else rb.warnings())
     return RunsReport(

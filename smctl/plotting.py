@@ -42,6 +42,7 @@ from .compare import (
     Run,
     _split_signals,
     available_signals,
+    is_workspace,
     load_run,
     parse_signal,
     read_columns,
@@ -101,8 +102,8 @@ def _title(r: Run, layout: str = "fig1") -> str:
     return title
 
 
-def _label(topic: str, fld: str) -> str:
-    u = unit_of(topic, fld)
+def _label(topic: str, fld: str, workspace: bool = False) -> str:
+    u = unit_of(topic, fld, workspace)
     return f"{fld} ({u})" if u and u != "-" else fld
 
 
@@ -847,7 +848,7 @@ def _signals_figure(r: Run, names: List[str]):
         ax.plot(t, c.col(fld), lw=1.3, label=f"{topic}.{fld}", drawstyle="steps-post" if flag else "default")
         if flag:
             ax.set_yticks([0, 1], ["false", "true"])
-        ax.set_ylabel(_label(topic, fld))
+        ax.set_ylabel(_label(topic, fld, is_workspace(r.meta)))
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     axs[-1, 0].set_xlabel("experiment time t (s)")

@@ -171,6 +171,17 @@ def test_fixed_and_float_agree_within_the_stated_bound(fig4):
         assert worst == pytest.approx(summary["metrics"]["directions"][i]["fixed_float_max_diff"], rel=1e-9)
 
 
+def test_compare_reports_work_space_units(fig4):
+    """smctl compare on a work-space run: the tip's errors are in m, not rad as on a joint axis."""
+    from smctl.compare import compare_runs, shadow_compare
+
+    summary, out = fig4
+    units = {(s.axis, s.signal): s.unit for s in shadow_compare(out).signals}
+    assert units[(0, "error")] == units[(1, "error")] == "m" and units[(0, "iref")] == "A"
+    runs = {r.signal: r.unit for r in compare_runs(out, out, ["/axis1/plant.position", "/axis1/plant.joint_position"]).signals}
+    assert runs == {"/axis1/plant.position": "m", "/axis1/plant.joint_position": "rad"}
+
+
 class _WsHal:
     """A fake HAL on a real two-link plant: 24-bit encoders, 16-bit ADCs, no force sensor."""
 
