@@ -60,7 +60,7 @@ def script(seed):
 
 
 def write_logger(path, ops, chunk_size, compression):
-    log = McapLogger(path, chunk_size=chunk_size, compression=compression)
+    log = McapLogger(path, chunk_size=chunk_size, compression=compression, zstd_level=3)  # mcap's level
     ids = {}
     writers = {}
     for k, op in enumerate(ops):

@@ -10,7 +10,8 @@ Log contract (shared with Foxglove / the ``mcap`` CLI):
 
 Writing (:class:`McapLogger`) uses a lean writer (:class:`_LeanWriter`) that
 produces the same file, byte for byte, as :class:`mcap.writer.Writer` with
-chunking, all indexes, repeated schemas/channels, statistics and summary offsets:
+chunking, all indexes, repeated schemas/channels, statistics and summary offsets
+(at mcap's zstd level 3; run logs use level 1, see :class:`McapLogger`):
 the rare records are built with mcap's own record classes, while a message is a
 single ``struct`` pack appended to the open chunk (a ``bytearray``), which is
 several times cheaper than ``Writer.add_message``.  Like mcap's writer, it keeps
@@ -263,8 +264,9 @@ class _LeanWriter:
     goes to the stream as two writes (chunk record, then its message indexes).
     """
 
-    def __init__(self, stream, chunk_size: int, compression: CompressionType):
+    def __init__(self, stream, chunk_size: int, compression: CompressionType, zstd_level: int = 3):
         self._stream = stream
+        self._zstd_level = zstd_level
         self._rb = RecordBuilder()
         self._chunk_size = chunk_size
         self._compression = compression
@@ -360,9 +362,10 @@ class _LeanWriter:
             compressed = lz4_frame.compress(chunk_data)
         elif self._compression == CompressionType.ZSTD:
             compression = "zstd"
-            # what zstandard.compress(chunk_data) (mcap's writer) does, without a new context each time
+            # what zstandard.compress(chunk_data) (mcap's writer, level 3) does, without a new context
+            # each time, at the logger's level
             if self._zstd is None:
-                self._zstd = zstandard.ZstdCompressor(level=3)
+                self._zstd = zstandard.ZstdCompressor(level=self._zstd_level)
             compressed = self._zstd.compress(chunk_data)
         else:
             compression = ""
@@ -442,6 +445,9 @@ class McapLogger:
     ``chunk_size`` is the uncompressed size after which the open chunk is closed,
     compressed and written (mcap closes it at the first message that makes it
     exceed ``chunk_size``).  ``compression`` is ``"zstd"``, ``"lz4"`` or ``"none"``.
+    ``zstd_level`` 1 (the default) compresses run logs 1-3 % less than mcap's level 3 in
+    20-30 % less time (measured on the experiments' chunks); at level 3 the file is byte
+    for byte mcap's ``Writer``'s.
     """
 
     def __init__(
@@ -450,6 +456,7 @@ class McapLogger:
         chunk_size: int = 64 * 1024,
         compression: str = "zstd",
         profile: str = "smctl",
+        zstd_level: int = 1,
     ):
         if compression not in _COMPRESSION:
             raise ValueError(
@@ -460,7 +467,7 @@ class McapLogger:
         self.path = pathlib.Path(path)
         self._stream = _FlushThroughFile(self.path)
         try:
-            self._writer = _LeanWriter(self._stream, int(chunk_size), _COMPRESSION[compression])
+            self._writer = _LeanWriter(self._stream, int(chunk_size), _COMPRESSION[compression], int(zstd_level))
             self._writer.start(profile=profile, library=f"smctl.mcaplog; {LIBRARY_IDENTIFIER}")
         except BaseException:
             self._stream.close()
