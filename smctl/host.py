@@ -20,6 +20,14 @@ from .dbc import load_dbc
 POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
 
 
+def send_parameters(send, registers):
+    """A node's parameter block of the start-up sequence: one ParamWrite per register (index
+    order), then ParamCommit with their count and checksum. ``send(message name, **signals)``."""
+    for index, value in sorted(registers.items()):
+        send("ParamWrite", Index=index, Value=value)
+    send("ParamCommit", Count=len(registers), Checksum=P.param_checksum(registers))
+
+
 class HostAxis:
     def __init__(self, node_id, axis, registers, reference):
         self.node_id = node_id
@@ -56,9 +64,7 @@ class Host:
     def configure(self, t_ns, t0_s=0.0):
         """Queue the start-up frames of every drive at ``t_ns``."""
         for a in self.axes:
-            for index, value in sorted(a.registers.items()):
-                self._send(t_ns, a.axis, "ParamWrite", Index=index, Value=value)
-            self._send(t_ns, a.axis, "ParamCommit", Count=len(a.registers), Checksum=P.param_checksum(a.registers))
+            send_parameters(lambda name, _axis=a.axis, **sig: self._send(t_ns, _axis, name, **sig), a.registers)
         self.send_setpoints(t_ns, t0_s)
         for a in self.axes:
             self._send(t_ns, a.axis, "SetState", State=P.STATE_RUN)

@@ -19,6 +19,7 @@ from firmware_model.workspace import WorkspaceNode
 
 from . import schemas
 from .dbc import load_dbc
+from .host import send_parameters
 from .mcaplog import encode_json_fast as enc
 from .derived import nominal_force, nominal_mass_matrix, ws_manifold_slopes
 from .plants import make_plant
@@ -102,9 +103,7 @@ class WsHost:
         self.bus.send(t_ns, "host", m.frame_id, m.encode(sig, scaling=False, strict=strict))
 
     def configure(self, t_ns):
-        for index, value in sorted(self.registers.items()):
-            self._send(t_ns, "ParamWrite", Index=index, Value=value)
-        self._send(t_ns, "ParamCommit", Count=len(self.registers), Checksum=P.param_checksum(self.registers))
+        send_parameters(lambda name, **sig: self._send(t_ns, name, **sig), self.registers)
         self.send_setpoints(t_ns, 0.0)
         self._send(t_ns, "SetState", State=P.STATE_RUN)
 
