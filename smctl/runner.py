@@ -320,8 +320,9 @@ class EventPump:
 
     ``host`` has ``sync(t_ns)`` and ``send_setpoints(t_ns, t_ref_s)``; each cycle opens ``phase_ns``
     before its tick and sends the setpoints for the tick after the next SYNC. A completion and a
-    cycle at the same instant: the completion first. (The single-axis loop of :func:`run` inlines
-    the same logic for speed.)
+    cycle at the same instant: the completion first. Every run's loop calls :meth:`run_until`
+    before each tick (the single-axis loop only when an event is due: most of Fig. 1a's 1 us ticks
+    have none).
     """
 
     def __init__(self, bus, host, t0, phase_ns, host_ns, set_now):
@@ -486,8 +487,6 @@ def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None) 
     T = T_ns / 1e9
     n = res.n_ticks
     decim = spec.log.decimation
-    next_host = t0 - phase_ns
-    host_ref_dt = (host_ns + phase_ns) / 1e9  # setpoints sent now apply at the tick after the next SYNC
     runs_fixed = res.runs_on == "fixed"
     bus_busy0 = bus.busy_ns
     frames0 = stats["frames"]
@@ -501,9 +500,6 @@ def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None) 
     cur = plant.cur
     us = [0.0] * len(axes)
     single = len(axes) == 1
-    sync = host.sync
-    send_setpoints = host.send_setpoints
-    complete = bus.complete
     try:
         if single:
             # one axis: the loop of the general case below with everything looked up once, the
@@ -535,22 +531,11 @@ def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None) 
             next_prog = 0
             next_rare = 0
             t_ns = t0
+            pump = EventPump(bus, host, t0, phase_ns, host_ns, set_now)
+            run_until = pump.run_until
             for k in range(n):
-                if t_ns >= next_host or t_ns >= bus.next_ns:
-                    while True:
-                        bn = bus.next_ns
-                        if bn <= next_host:
-                            if bn > t_ns:
-                                break
-                            hal.now_ns = bn
-                            complete()
-                        else:
-                            if next_host > t_ns:
-                                break
-                            hal.now_ns = next_host
-                            sync(next_host)
-                            send_setpoints(next_host, (next_host - t0) / 1e9 + host_ref_dt)
-                            next_host += host_ns
+                if t_ns >= pump.next_host or t_ns >= bus.next_ns:  # (most ticks of Fig. 1a have no event)
+                    run_until(t_ns)
                 t = k * T
                 hal.now_ns = t_ns
                 x1 = q[j]
@@ -589,10 +574,7 @@ def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None) 
                 advance(t, T, us)
                 t_ns += T_ns
             else:
-                t_end = t0 + n * T_ns
-                while bus.next_ns <= t_end:
-                    set_now(bus.next_ns)
-                    bus.complete()
+                pump.drain(t0 + n * T_ns)
         else:
             pump = EventPump(bus, host, t0, phase_ns, host_ns, set_now)
             for k in range(n):
