@@ -131,6 +131,28 @@ def one(label, spec, tmp, k, **kw):
     return wall, pw, pc, res
 
 
+def _spin(n):
+    t = time.process_time()
+    x = 0
+    for i in range(n):
+        x += i * i
+    return time.process_time() - t
+
+
+def machine_parallel_slowdown(n=2_000_000, rounds=3):
+    """CPU time of a pure-Python loop when two run at once over one alone (best of ``rounds``):
+    1.0 on two free cores; more when the cores are shared (SMT siblings, other tenants)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    one, two = [], []
+    with ctx.Pool(2) as pool:
+        for _ in range(rounds):
+            one.append(pool.apply(_spin, (n,)))
+            two.append(max(pool.map(_spin, [n, n], chunksize=1)))
+    return min(two) / min(one), max(two) / min(one)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=16)
@@ -145,6 +167,9 @@ def main(argv=None):
           f"(affinity {len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else '?'}), "
           f"{args.repeats} rounds after one warm-up round; each round runs every configuration once, "
           f"in turn (best and median shown)")
+    lo, hi = machine_parallel_slowdown()
+    print(f"this machine: two CPU-bound processes run {lo:.2f}-{hi:.2f}x slower than one (1.00 = two free cores); "
+          f"the 2-worker sweep cannot beat about that / 2 plus its fixed costs")
     configs = [("pool-1", 1, {"workers": 1}), ("pool-2", 2, {"workers": 2})]
     cluster = None
     with tempfile.TemporaryDirectory() as d:
