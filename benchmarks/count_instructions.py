@@ -1,0 +1,71 @@
+"""Instructions one run of a spec executes (valgrind's cachegrind), set-up subtracted.
+
+    python benchmarks/count_instructions.py experiments/fig4_compliance.yaml
+    python benchmarks/count_instructions.py experiments/fig4_compliance.yaml --repeats 3
+
+Wall time on this shared 2-vCPU machine moves by +-15 % from one minute to the next with the
+host's load, so a change worth a few percent cannot be seen in it. The number of instructions
+a run executes hardly moves (+-1 %: hash seeds change dict layouts and when the collector runs).
+This script counts them twice under ``valgrind --tool=cachegrind --cache-sim=no``: the spec
+prepared and run once, and prepared only; the difference is the run. Compare two versions of the
+code by running it on each (``git stash``). About 30x slower than a plain run (fig4: ~25 s).
+Exit status 2 if valgrind is not installed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+_CHILD = """
+import pathlib, sys, tempfile
+sys.path.insert(0, {root!r})
+from smctl import runner
+from smctl.runcmd import prepare
+spec, text, res = prepare(pathlib.Path({spec!r}))
+if {run!r}:
+    with tempfile.TemporaryDirectory() as d:
+        runner.run(res, pathlib.Path(d) / "run.mcap", text, progress=False)
+"""
+
+
+def count(spec: pathlib.Path, run: bool) -> int:
+    with tempfile.TemporaryDirectory() as d:
+        script = pathlib.Path(d) / "child.py"
+        script.write_text(_CHILD.format(root=str(ROOT), spec=str(spec), run=run))
+        out = subprocess.run(
+            ["valgrind", "--tool=cachegrind", "--cache-sim=no", "--cachegrind-out-file=/dev/null",
+             sys.executable, str(script)],  # the interpreter itself (a pyenv shim is a shell script)
+            capture_output=True, text=True, check=True)
+    m = re.search(r"I\s+refs:\s+([\d,]+)", out.stderr)
+    if not m:
+        raise RuntimeError(f"no instruction count in valgrind's output:\n{out.stderr[-2000:]}")
+    return int(m.group(1).replace(",", ""))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("spec", type=pathlib.Path)
+    ap.add_argument("--repeats", type=int, default=1)
+    args = ap.parse_args(argv)
+    if shutil.which("valgrind") is None:
+        print("valgrind is not installed (apt-get install valgrind)", file=sys.stderr)
+        return 2
+    runs = []
+    for _ in range(args.repeats):
+        runs.append(count(args.spec.resolve(), True) - count(args.spec.resolve(), False))
+    runs.sort()
+    print(f"{args.spec}: {runs[0] / 1e9:.3f} G instructions per run (set-up subtracted; "
+          f"{', '.join(f'{r / 1e9:.3f}' for r in runs)} over {len(runs)} repeat(s))")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
