@@ -217,10 +217,10 @@ def _check_reference_range(file, field, ref, lsb, unit, velocity=True):
     """A reference the Setpoint frame's int32 signals (scale ``lsb``) cannot carry is bad input."""
     limit = (2**31 - 1) * lsb
     pos, vel = reference_bounds(ref)
-    if pos > limit:
+    if not pos <= limit:  # (NaN too)
         raise UserError(file, field, f"expected a reference within +-{limit:.6g} {unit} (the Setpoint frame's "
                                      f"int32 at {lsb:.6g} {unit} per count), got up to {pos:g} {unit}")
-    if velocity and vel > limit:
+    if velocity and not vel <= limit:
         raise UserError(file, field, f"expected a reference velocity within +-{limit:.6g} {unit}/s (the Setpoint "
                                      f"frame's int32), got up to {vel:g} {unit}/s")
 

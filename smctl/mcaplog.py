@@ -292,6 +292,8 @@ class _LeanWriter:
             raise UnsupportedCompressionError("lz4")
         if compression == CompressionType.ZSTD and zstandard is None:  # pragma: no cover
             raise UnsupportedCompressionError("zstandard")
+        if compression == CompressionType.ZSTD:  # a bad level fails here, not at the first chunk
+            self._zstd = zstandard.ZstdCompressor(level=zstd_level)
 
     def _flush(self) -> None:
         self._stream.write(self._rb.end())

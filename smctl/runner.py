@@ -161,7 +161,7 @@ class RunIO:
     encode_json_fast = staticmethod(encode_json_fast)
 
     def __init__(self, spec, mcap_path):
-        self.dec = Decoder(load_dbc(), cache_size=0) if spec.log.decode else None  # on_frame memoises
+        self.dec = Decoder(load_dbc(), cache_size=0) if spec.log.decode else None  # frames change: no memo
         log = self.log = McapLogger(mcap_path, chunk_size=spec.log.chunk_size)
         self.ch_frames = log.channel("/can/frames", "smctl.CanFrame", schemas.CAN_FRAME)
         self.ch_events = log.channel("/events", "foxglove.Log", schemas.FOXGLOVE_LOG)
@@ -192,6 +192,7 @@ class RunIO:
     # Everything fixed by (id, sender, length) is baked into a per-route template once.
 
     _DATA_JSON = tuple(b"[" + b",".join([b"%d"] * n) + b"]" for n in range(9))
+    _ROUTES_MAX = 16384
 
     def _route(self, can_id, sender, n):
         """(template of /can/frames, body function or None, writer) for frames of this id, sender and
@@ -229,6 +230,8 @@ class RunIO:
                 if w_pair is None:
                     w_pair = self._w_pairs[can_id] = self.log.pair_writer(self.ch_frames, self.ch_decoded[can_id])
                 route = (tpl, body, w_pair)
+        if len(self._routes) >= self._ROUTES_MAX:  # only a stream of ever new ids or senders gets here
+            self._routes.clear()
         self._routes[(can_id, sender, n)] = route
         return route
 

@@ -17,7 +17,8 @@ from .errors import UserError
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=False)
+    # unknown keys are errors; so are NaN and infinities (".nan", ".inf" in YAML): no field means them
+    model_config = ConfigDict(extra="forbid", frozen=False, allow_inf_nan=False)
 
 
 class LoadSpec(_Strict):
@@ -257,8 +258,12 @@ class Spec(_Strict):
     assertions: Assertions = Field(default_factory=Assertions)
 
 
+_UNION_TAGS = {"plant": ("second_order", "arm")}  # pydantic puts a tagged union's tag in the error's path
+
+
 def _loc(loc) -> str:
-    return ".".join(str(x) for x in loc) if loc else "(top level)"
+    parts = [x for i, x in enumerate(loc) if not (i and x in _UNION_TAGS.get(loc[i - 1], ()))]
+    return ".".join(str(x) for x in parts) if parts else "(top level)"
 
 
 def _explain(err: dict) -> str:

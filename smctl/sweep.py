@@ -224,14 +224,20 @@ def _process_pool(workers: int, plots=False):
     return ex, stop, ctx.get_start_method()
 
 
-def dask_client(address: str):
-    """A dask.distributed Client for ``address``; UserError if dask is missing or unreachable."""
+def _dask_client_class():
+    """dask.distributed's Client; UserError if dask is missing."""
     try:
         from distributed import Client
     except ImportError:
         raise UserError(None, "--scheduler",
                         "dask.distributed is not installed: expected `pip install 'smctl[dask]'` "
                         "(or `pip install 'dask[distributed]'`), or no --scheduler for the local process pool") from None
+    return Client
+
+
+def dask_client(address: str):
+    """A dask.distributed Client for ``address``; UserError if dask is missing or unreachable."""
+    Client = _dask_client_class()
     try:
         return Client(address, timeout="10s", set_as_default=False)
     except Exception as exc:  # OSError, TimeoutError, ValueError for a malformed address, ...
@@ -336,29 +342,32 @@ def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = No
     n = len(sweep.points)
     client = None
     draw_pool = None  # with dask: local processes that draw the plots here, in parallel
-    if scheduler:
-        if plots and sweep.needs_trace:
-            # forked now, before the client starts its threads (a fork is cheap then; later only a
-            # forkserver would be safe, and it would import matplotlib again); idle until the plots
-            draw_pool, _, _ = _process_pool(max(1, min(OVERLAY_JOBS, os.cpu_count() or 1)), plots=True)
-        try:
+    try:  # until the points run (the try below takes over): close what was opened if anything fails
+        if scheduler:
+            _dask_client_class()  # dask missing: say so before forking anything
+            if plots and sweep.needs_trace:
+                # forked now, before the client starts its threads (a fork is cheap then; later only a
+                # forkserver would be safe, and it would import matplotlib again); idle until the plots
+                draw_pool, _, _ = _process_pool(max(1, min(OVERLAY_JOBS, os.cpu_count() or 1)), plots=True)
             client = dask_client(scheduler)
-        except BaseException:
-            if draw_pool is not None:
-                draw_pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        executor = client.get_executor(pure=False)
-        desc = f"dask scheduler {scheduler}"
-        stop = None
-    elif workers is not None and workers < 1:
-        raise UserError(None, "--workers", f"expected a number of worker processes >= 1, got {workers}")
-    out_dir = out_dir_for(out, sweep.name)
-    (out_dir / "sweep.yaml").write_text(sweep.text)
-    tasks = _tasks(sweep, out_dir)
-    if client is None:
-        nw = max(1, min(workers or os.cpu_count() or 1, n))
-        executor, stop, method = _process_pool(nw, plots and sweep.needs_trace)
-        desc = f"{nw} local worker process{'es' if nw > 1 else ''} ({method})"
+            executor = client.get_executor(pure=False)
+            desc = f"dask scheduler {scheduler}"
+            stop = None
+        elif workers is not None and workers < 1:
+            raise UserError(None, "--workers", f"expected a number of worker processes >= 1, got {workers}")
+        out_dir = out_dir_for(out, sweep.name)
+        (out_dir / "sweep.yaml").write_text(sweep.text)
+        tasks = _tasks(sweep, out_dir)
+        if client is None:
+            nw = max(1, min(workers or os.cpu_count() or 1, n))
+            executor, stop, method = _process_pool(nw, plots and sweep.needs_trace)
+            desc = f"{nw} local worker process{'es' if nw > 1 else ''} ({method})"
+    except BaseException:
+        if client is not None:
+            client.close()
+        if draw_pool is not None:
+            draw_pool.shutdown(wait=True, cancel_futures=True)  # idle: its processes exit at once
+        raise
     show = progress if progress is not None else sys.stderr.isatty()
     results = {}
     interrupted = False

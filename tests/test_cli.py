@@ -49,6 +49,8 @@ BAD = {
     "eq17_on_firmware": (_spec(**{"controller.law": "eq17", "controller.runs_on": "fixed"}), "controller.runs_on"),
     "not_a_mapping": ("- 1\n- 2\n", "mapping"),
     "missing_controller": (_spec(controller=None), "controller"),
+    "nan_value": (_spec(**{"reference.offset": float("nan")}), "reference.offset"),
+    "infinite_value": (_spec(**{"plant.gain": float("inf")}), "plant.gain"),
     # the Setpoint frame carries int32 counts of 2 pi / 2**24 rad: +-804 rad
     "reference_beyond_setpoint": (_spec(**{"reference.offset": 900.0}), "reference"),
     "reference_velocity_beyond_setpoint": (_spec(**{"reference.kind": "sine", "reference.amplitude": 1.0,

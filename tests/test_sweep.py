@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+import multiprocessing
 import os
 import pathlib
 import signal
@@ -205,6 +206,25 @@ def test_missing_dask_is_a_user_error(tmp_path, monkeypatch):
     r = cli.invoke(_app(), ["sweep", str(spec), "--scheduler", "tcp://127.0.0.1:8786"])
     assert r.exit_code == 2 and "--scheduler" in r.output and "pip install" in r.output, r.output
     assert sorted(tmp_path.rglob("*")) == before
+    assert not multiprocessing.active_children()  # the plot processes forked before the client are gone
+
+
+def test_scheduler_failure_leaves_no_process(tmp_path, monkeypatch):
+    """A dask client that cannot be made (unreachable scheduler) after the local plot processes were
+    forked: a user error, nothing written, and no process left behind."""
+    import smctl.sweep as sweep_mod
+
+    def unreachable(address):
+        raise UserError(None, "--scheduler", f"cannot connect to {address!r}")
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sweep_mod, "dask_client", unreachable)
+    spec = _write(tmp_path, SMALL)
+    before = sorted(tmp_path.rglob("*"))
+    with pytest.raises(UserError, match="--scheduler"):
+        run_sweep(spec, scheduler="tcp://127.0.0.1:1", progress=False)
+    assert sorted(tmp_path.rglob("*")) == before
+    assert not multiprocessing.active_children()
 
 
 # --------------------------------------------------------------------------- running
