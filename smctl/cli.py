@@ -29,13 +29,49 @@ def _fail(exc: UserError):
     raise typer.Exit(2)
 
 
+def _is_sweep_file(path: pathlib.Path) -> bool:
+    """A sweep spec (a mapping with ``base:`` and no ``duration:``); anything unreadable is left to
+    the experiment path, which reports it."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except Exception:
+        return False
+    return isinstance(data, dict) and "base" in data and "duration" not in data
+
+
+def _validate_sweep(path: pathlib.Path, controller):
+    from rich.table import Table
+
+    from .sweepspec import load_sweep
+
+    try:
+        sw = load_sweep(path, controller)
+    except UserError as exc:
+        _fail(exc)
+    table = Table(title=f"{sw.name}: valid sweep (run it with `smctl sweep {path}`)")
+    table.add_column("quantity")
+    table.add_column("value")
+    table.add_row("base experiment", str(sw.base_path))
+    table.add_row("points", f"{len(sw.points)} ({sw.spec.mode}), every one validated as an experiment")
+    table.add_row("swept", ", ".join(sw.columns) or "(nothing)")
+    table.add_row("metrics", ", ".join(sw.metrics))
+    table.add_row("seed", str(sw.seed))
+    out.print(table)
+
+
 @app.command()
 def validate(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
              controller: Optional[ControllerChoice] = typer.Option(None, help="override controller.runs_on")):
-    """Validate a spec and print its derived quantities (poles, integer gains, Q formats, bus load)."""
+    """Validate a spec and print its derived quantities (poles, integer gains, Q formats, bus load).
+    A sweep spec is validated point by point."""
     from rich.table import Table
 
     from .runcmd import prepare, validate_report
+
+    if _is_sweep_file(spec):
+        return _validate_sweep(spec, controller.value if controller else None)
 
     try:
         s, _text, res = prepare(spec, controller.value if controller else None)
@@ -59,6 +95,9 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
     """Run an experiment: CAN-connected simulated drive, fixed-point law with a float shadow, MCAP log."""
     from .runcmd import execute, exit_code, out_dir_for, prepare, print_summary
 
+    if _is_sweep_file(spec):
+        _fail(UserError(spec, "base", "expected an experiment spec; this is a sweep spec (it has base: and no "
+                                      f"duration:): run it with `smctl sweep {spec}`"))
     try:
         s, text, res = prepare(spec, controller.value if controller else None)
     except UserError as exc:

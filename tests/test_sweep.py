@@ -198,6 +198,20 @@ def test_bad_sweep_exits_2_and_writes_nothing(case, tmp_path, monkeypatch):
     assert sorted(tmp_path.rglob("*")) == before
 
 
+def test_validate_knows_a_sweep_spec_and_run_points_to_sweep(tmp_path, monkeypatch):
+    from smctl.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    r = cli.invoke(app, ["validate", str(EXP / "fig2b_sweep.yaml")])
+    assert r.exit_code == 0 and "valid sweep" in r.output and "3 (grid)" in r.output, r.output
+    r = cli.invoke(app, ["run", str(EXP / "fig2b_sweep.yaml")])
+    assert r.exit_code == 2 and "smctl sweep" in r.output and "Traceback" not in r.output, r.output
+    content, field = BAD["bad_metric"]  # a sweep spec with a metric no run computes
+    r = cli.invoke(app, ["validate", str(_write(tmp_path, content, "bad.yaml"))])
+    assert r.exit_code == 2 and "bad.yaml" in r.output and field in r.output, r.output
+    assert not (tmp_path / "results").exists()
+
+
 def test_missing_dask_is_a_user_error(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
