@@ -40,6 +40,28 @@ def test_step_meets_its_assertions(step):
     assert r[-1] - r[0] == pytest.approx(0.01, abs=1e-6)  # the 0.01 rad step really happened
 
 
+def test_joint_law_theory_linear_zone_on_the_arm(step):
+    """Law (42) on joint 2 of the coupled arm (Table 3, row 3): after the step, sigma(k) ~ (1 - T d)
+    sigma(k-1). The step itself kicks the derivative estimate for two ticks; fit from there while
+    sigma is above 5 % of its value (the encoder's counts make the rest noise)."""
+    import math
+
+    import yaml
+
+    summary, out = step
+    ms = [m for _, _, m in open_run(out).messages(["/axis1/fixed"])]
+    t = np.array([m["t"] for m in ms])
+    s = np.array([m["sigma"] for m in ms])
+    seg = s[np.argmax(t >= 0.5) + 2:]
+    assert seg[0] > 0.1  # rad/s: C * 0.01 plus the velocity the step started
+    above = np.abs(seg) > 0.05 * seg[0]
+    k = np.arange(np.argmin(above))  # the first passage down to 5 %
+    assert len(k) > 15
+    c = yaml.safe_load((EXPERIMENTS / "fig3_step.yaml").read_text())["axes"][1]["controller"]
+    slope = np.polyfit(k, np.log(np.abs(seg[k])), 1)[0]
+    assert math.exp(slope) == pytest.approx(1 - c["T"] * c["d"], abs=0.02)
+
+
 def test_coupled_step_barely_changes(step, coupled):
     summary, out = coupled
     assert summary["status"] == "ok" and all(a["ok"] for a in summary["assertions"]), summary["assertions"]
