@@ -168,8 +168,9 @@ def main(argv=None):
           f"{args.repeats} rounds after one warm-up round; each round runs every configuration once, "
           f"in turn (best and median shown)")
     lo, hi = machine_parallel_slowdown()
-    print(f"this machine: two CPU-bound processes run {lo:.2f}-{hi:.2f}x slower than one (1.00 = two free cores); "
-          f"the 2-worker sweep cannot beat about that / 2 plus its fixed costs")
+    print(f"this machine, now: two CPU-bound processes run {lo:.2f}-{hi:.2f}x slower than one (1.00 = two free "
+          f"cores; it changes from minute to minute on a shared host); while it is well above 1, the 2-worker "
+          f"sweep cannot beat about that / 2 plus its fixed costs")
     configs = [("pool-1", 1, {"workers": 1}), ("pool-2", 2, {"workers": 2})]
     cluster = None
     with tempfile.TemporaryDirectory() as d:
