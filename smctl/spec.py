@@ -319,22 +319,28 @@ def parse_spec(data, file) -> Spec:
     return spec
 
 
-def load_spec(path) -> tuple[Spec, str]:
-    """Read and validate a spec file; returns (spec, YAML text). Raises UserError."""
+def read_yaml_file(path, what="spec"):
+    """(text, loaded YAML) of a file; UserError naming the file (and the line of a syntax error)."""
     path = pathlib.Path(path)
     try:
         text = path.read_text()
     except FileNotFoundError:
         raise UserError(path, None, "no such file") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise UserError(path, None, f"cannot read the spec: {exc.__class__.__name__}") from None
+        raise UserError(path, None, f"cannot read the {what}: {exc.__class__.__name__}") from None
     try:
-        data = yaml.safe_load(text)
+        return text, yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else None
         problem = getattr(exc, "problem", None) or str(exc)
         raise UserError(path, where, f"YAML syntax error: {problem}") from None
+
+
+def load_spec(path) -> tuple[Spec, str]:
+    """Read and validate a spec file; returns (spec, YAML text). Raises UserError."""
+    path = pathlib.Path(path)
+    text, data = read_yaml_file(path)
     spec = parse_spec(data, path)
     if spec.name is None:
         spec.name = path.stem

@@ -32,7 +32,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import UserError
-from .spec import Spec, _explain, _loc
+from .spec import Spec, _explain, _loc, read_yaml_file
 
 # Scalar metrics of one run that smctl/runner.py adds to smctl/metrics.py's ``compute``, and those
 # compute returns beyond the ones metrics.py's docstring defines (``* ``name``: ...``) and its
@@ -494,18 +494,7 @@ def load_sweep(path, controller=None) -> Sweep:
     """Read, validate and expand a sweep file, validating every point. Raises UserError; writes nothing."""
     path = pathlib.Path(path)
     file = str(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise UserError(path, None, "no such file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise UserError(path, None, f"cannot read the sweep: {exc.__class__.__name__}") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else None
-        raise UserError(path, where, f"YAML syntax error: {getattr(exc, 'problem', None) or exc}") from None
+    text, raw = read_yaml_file(path, "sweep")
     if not isinstance(raw, dict):
         raise UserError(path, None, f"expected a YAML mapping of sweep fields, got {type(raw).__name__}")
     try:
