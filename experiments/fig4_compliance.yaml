@@ -54,7 +54,8 @@ workspace:
   force_settle: 0.3            # s
   assertions:
     force_overshoot_max: 1.0           # %: no overshoot in force at the contact onsets
-    force_error_settled_max: 0.5       # N (5 %) once settled, including the floor drop's push in x
+    force_error_settled_max: 0.5       # N (5 %) once settled (force_settle after a contact or a scheduled event)
+    wall_step_force_dev_max: 2.0       # N (20 %): the floor's drop at 2 s frees y; x, still pressed, is disturbed briefly
     mass_change_force_dev_max: 0.5     # N: small effect of the mass change
     position_overshoot_max: 1.0e-3     # m: no overshoot in position while tracking
     branch_episodes_max: 5             # transitions: start, contacts and the floor's drop, nothing more

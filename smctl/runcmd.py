@@ -168,6 +168,7 @@ def ws_summary_rows(m, spec):
     rows.append(("force overshoot", both("force_overshoot", "%"), f"within {spec.workspace.force_settle} s of each contact"))
     rows.append(("force error settled", both("force_error_settled", "N"), "|F - F_ref| on the settled force branch"))
     rows.append(("mass change force dev", both("mass_change_force_dev", "N"), "0.5 s after each mass change"))
+    rows.append(("wall step force dev", both("wall_step_force_dev", "N"), "0.5 s after the other direction's wall steps"))
     rows.append(("position overshoot", both("position_overshoot", "m"), "tip ahead of its reference while tracking"))
     rows.append(("branch switches", both("branch_switches"), "tracking <-> force"))
     rows.append(("branch transitions", both("branch_episodes"), "switches < 50 ms apart counted once"))

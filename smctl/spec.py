@@ -217,6 +217,8 @@ class WsAssertions(_Strict):
     force_overshoot_max: Optional[float] = Field(None, description="%, force overshoot after each contact onset")
     force_error_settled_max: Optional[float] = Field(None, description="N, |F - F_ref| once the force branch has settled")
     mass_change_force_dev_max: Optional[float] = Field(None, description="N, |F - F_ref| in the 0.5 s after a mass change")
+    wall_step_force_dev_max: Optional[float] = Field(
+        None, description="N, |F - F_ref| in the 0.5 s after the other direction's wall steps (its contact is lost or made)")
     position_overshoot_max: Optional[float] = Field(None, description="m, tip ahead of its reference while tracking")
     branch_switches_max: Optional[int] = Field(None, description="switches between tracking and force per direction")
     branch_episodes_max: Optional[int] = Field(None, description="transitions between tracking and force per direction (switches < 50 ms apart count once)")

@@ -9,6 +9,8 @@
   (``mass_change_force_dev``; ``force_max`` shows the largest force of the run).
 * ``mass_change_force_dev``: max |F_s - F_ref| within 0.5 s after each scheduled mass change,
   over samples on the force branch (N).
+* ``wall_step_force_dev``: the same after each scheduled wall step of the *other* direction (Fig. 4:
+  the floor's drop at 2 s lets the tip go in y while x stays pressed on its wall) (N).
 * ``position_overshoot``: max over tracking-branch samples of how far the tip is *ahead* of its
   reference in the reference's direction of travel (m).
 * ``branch_switches``: number of switches between the tracking and force branches;
@@ -79,6 +81,17 @@ def compute_ws(rec, spec):
                 v = float(np.max(np.abs(fs[win] - fref)))
                 dev = v if dev is None else max(dev, v)
         m["mass_change_force_dev"] = dev
+        dev = None
+        other = 1 - i
+        for w in spec.plant.walls:
+            if w.direction != "xy"[other]:
+                continue
+            for ts, _z in w.steps:
+                win = (t >= ts) & (t < ts + 0.5) & (br == 1)
+                if win.any():
+                    v = float(np.max(np.abs(fs[win] - fref)))
+                    dev = v if dev is None else max(dev, v)
+        m["wall_step_force_dev"] = dev
         s = _direction_sign(d.reference)
         track = br == 0
         ahead = (pos - ref) * s
@@ -111,7 +124,7 @@ def compute_ws(rec, spec):
 
     imp = [m["impedance_residual"] for m in out["directions"] if "impedance_residual" in m]
     out["impedance_residual"] = max(imp) if imp else None
-    for key in ("force_overshoot", "force_error_settled", "mass_change_force_dev", "position_overshoot",
+    for key in ("force_overshoot", "force_error_settled", "mass_change_force_dev", "wall_step_force_dev", "position_overshoot",
                 "branch_switches", "branch_episodes", "control_tv_settled", "control_tv_per_s", "fixed_float_max_diff", "fixed_float_max_lsb"):
         out[key] = worst(key)
     return out
@@ -121,6 +134,7 @@ _CHECKS = {
     "force_overshoot_max": "force_overshoot",
     "force_error_settled_max": "force_error_settled",
     "mass_change_force_dev_max": "mass_change_force_dev",
+    "wall_step_force_dev_max": "wall_step_force_dev",
     "position_overshoot_max": "position_overshoot",
     "branch_switches_max": "branch_switches",
     "branch_episodes_max": "branch_episodes",
