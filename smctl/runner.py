@@ -206,10 +206,13 @@ class RunIO:
             tpl = (b'{"timestamp":{"sec":%%d,"nsec":%%d},"id":%d,"is_extended":false,"is_remote":false,'
                    b'"is_error":false,"dlc":%d,"data":%%b,"sender":%b,"bits":%%d,"wait_ns":%%d}'
                    % (can_id, n, sender_json))
-            body = None
             dec = self.dec
-            if dec is not None and dec.message_name(can_id) is not None:
-                m = dec.db.get_message_by_frame_id(can_id)
+            m = dec.db.get_message_by_frame_id(can_id) if dec is not None and dec.message_name(can_id) else None
+            if m is None:
+                route = (tpl, None, self._w_frames)
+            elif any(sig.name in ("timestamp", "id") for sig in m.signals):
+                route = False  # a signal shadowing a fixed field: the dict update decides
+            else:
                 body = fast_decoder(m, with_id=True) if n >= m.length else None
                 if body is None:
                     def body(data, _cid=can_id, _decode=dec.decode):  # the Decoder's general path
@@ -219,13 +222,6 @@ class RunIO:
                         out = {"id": _cid}
                         out.update(signals)
                         return out
-                if any(sig.name in ("timestamp", "id") for sig in m.signals):
-                    route = False  # a signal shadowing a fixed field: the dict update decides
-                    self._routes[(can_id, sender, n)] = route
-                    return route
-            if body is None:
-                route = (tpl, None, self._w_frames)
-            else:
                 w_pair = self._w_pairs.get(can_id)
                 if w_pair is None:
                     w_pair = self._w_pairs[can_id] = self.log.pair_writer(self.ch_frames, self.ch_decoded[can_id])
