@@ -39,8 +39,9 @@ Where the time goes (measured while writing this, on a 2-vCPU VM shared with oth
   of them, that fixed cost is an Amdahl limit of its own.
 - Two points that run at once each take 5-20 % more CPU time than one alone.
 - dask adds its own costs: points run in a worker thread beside dask's event loop and its sampling
-  profiler (see ``--dask-no-profile``), on the same two vCPUs as the scheduler and the nannies, and
-  dask's plots are drawn serially in this process.
+  profiler (see ``--dask-no-profile``), on the same two vCPUs as the scheduler and the nannies. The
+  plots of a dask sweep are drawn by local processes forked before its client (they were drawn
+  serially in this process before, which cost the dask path ~0.15 s).
 
 Every line prints the load average. A best sweep whose points waited for a core (wall > 1.15 x CPU)
 is flagged, because a miss measured on a loaded machine should be re-measured on an idle one
