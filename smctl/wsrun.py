@@ -35,6 +35,9 @@ F_LSB = 2.0**-FORCE_LSB_BITS
 MODES = {"tracking": P.WS_TRACKING, "force": P.WS_FORCE, "compliance": P.WS_COMPLIANCE,
          "impedance": P.WS_IMPEDANCE}
 MODE_NAMES = {v: k for k, v in MODES.items()}
+# the per-tick record of a work-space run (wsmetrics.compute_ws reads it): time, tip, reference, true
+# contact forces, the currents that drive the plant, the branches, the fixed and the float currents
+REC_KEYS = ("t", "x", "y", "xr", "yr", "fx", "fy", "u0", "u1", "bx", "by", "fix0", "fix1", "flt0", "flt1")
 
 
 class WsHal:
@@ -200,8 +203,8 @@ def run_workspace(res, mcap_path, spec_text, progress=None) -> RunResult:
     pump = EventPump(bus, host, t0, phase_ns, host_ns, set_now)
     runs_fixed = res.runs_on == "fixed"
     busy0, frames0 = bus.busy_ns, io.stats["frames"]
-    rec = {"t": [], "x": [], "y": [], "xr": [], "yr": [], "fx": [], "fy": [], "u0": [], "u1": [],
-           "bx": [], "by": [], "fix0": [], "fix1": [], "flt0": [], "flt1": []}
+    rows = []  # per tick, the values of REC_KEYS (columns after the loop)
+    row = rows.append
     prog = _Progress(n, progress if progress is not None else (sys.stderr.isatty() and n >= 200_000))
     status, stop_k, message = "ok", n, ""
     mass_events = list(spec.plant.mass_changes)
@@ -230,22 +233,9 @@ def run_workspace(res, mcap_path, spec_text, progress=None) -> RunResult:
             u_float = flaw.step(qs, ims, fm, xref)
             u_fixed = [node.iref2[0] * IREF_LSB, node.iref2[1] * IREF_LSB]
             us = u_fixed if runs_fixed else u_float
-            rec["t"].append(t)
-            rec["x"].append(xt)
-            rec["y"].append(yt)
-            rec["xr"].append(xref[0])
-            rec["yr"].append(xref[1])
-            rec["fx"].append(f_true[0])
-            rec["fy"].append(f_true[1])
-            rec["u0"].append(us[0])
-            rec["u1"].append(us[1])
             branch = node.branch if runs_fixed else [1 if b == "force" else 0 for b in flaw.branch]
-            rec["bx"].append(branch[0])
-            rec["by"].append(branch[1])
-            rec["fix0"].append(u_fixed[0])
-            rec["fix1"].append(u_fixed[1])
-            rec["flt0"].append(u_float[0])
-            rec["flt1"].append(u_float[1])
+            row((t, xt, yt, xref[0], xref[1], f_true[0], f_true[1], us[0], us[1], branch[0], branch[1],
+                 u_fixed[0], u_fixed[1], u_float[0], u_float[1]))
             if k % decim == 0:
                 pos, vel = (xt, yt), (vx, vy)
                 xf = fk(l1, l2, qs[0], qs[1])
@@ -274,14 +264,15 @@ def run_workspace(res, mcap_path, spec_text, progress=None) -> RunResult:
             pump.drain(t0 + n * T_ns)
     except KeyboardInterrupt:
         status = "interrupted"
-        stop_k = len(rec["t"])
+        stop_k = len(rows)
         message = f"interrupted at t = {stop_k * T:.6f} s"
     finally:
         prog.stop()
         if message:
             io.event(t0 + stop_k * T_ns, 4 if status == "failed" else 3, message)
         bus.shutdown()
-    m = compute_ws(rec, spec) if rec["t"] else {}
+    rec = {key: list(col) for key, col in zip(REC_KEYS, zip(*rows))} if rows else {}
+    m = compute_ws(rec, spec) if rows else {}
     span = max(1, stop_k * T_ns)
     m["frames"] = io.stats["frames"]
     m["frames_during_run"] = io.stats["frames"] - frames0
