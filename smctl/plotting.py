@@ -426,20 +426,27 @@ _URAD = 1e6  # rad -> µrad
 _MRAD = 1e3
 
 
+def _read_axes(r: Run, axes, plant_fields, law_fields):
+    """Columns of /axisN/plant (``plant_fields``) and of /axisN/fixed and /float when logged
+    (``law_fields``) for the axes N in ``axes``; UserError if no plant topic has a message."""
+    topics = r.log.topics()
+    wanted: Dict[str, list] = {}
+    for j in axes:
+        wanted[f"/axis{j}/plant"] = list(plant_fields)
+        for kind in ("fixed", "float"):
+            if f"/axis{j}/{kind}" in topics:
+                wanted[f"/axis{j}/{kind}"] = list(law_fields)
+    cols = read_columns(r.log, wanted)
+    if all(len(cols[f"/axis{j}/plant"]) == 0 for j in axes):
+        raise UserError(r.path, "/axis0/plant", "has no messages: nothing to plot")
+    return cols
+
+
 def _arm_figure(r: Run):
     joints = _axis_indices(r, "plant")
     if not joints:
         raise UserError(r.path, "/axis0/plant", "not in the log: nothing to plot (use --signals /topic.field)")
-    topics = r.log.topics()
-    wanted: Dict[str, list] = {}
-    for j in joints:
-        wanted[f"/axis{j}/plant"] = ["t", "position", "velocity", "reference"]
-        for kind in ("fixed", "float"):
-            if f"/axis{j}/{kind}" in topics:
-                wanted[f"/axis{j}/{kind}"] = ["t", "error", "sigma", "iref"]
-    cols = read_columns(r.log, wanted)
-    if all(len(cols[f"/axis{j}/plant"]) == 0 for j in joints):
-        raise UserError(r.path, "/axis0/plant", "has no messages: nothing to plot")
+    cols = _read_axes(r, joints, ["t", "position", "velocity", "reference"], ["t", "error", "sigma", "iref"])
     axes_spec = r.spec.get("axes") if isinstance(r.spec.get("axes"), list) else []
     refs = [(axes_spec[j].get("reference") if j < len(axes_spec) and isinstance(axes_spec[j], dict) else None)
             for j in joints]
@@ -669,15 +676,7 @@ def _ws_figure(r: Run):
     idx = [i for i in (0, 1) if f"/axis{i}/plant" in topics]
     if not idx:
         raise UserError(r.path, "/axis0/plant", "not in the log: nothing to plot (use --signals /topic.field)")
-    wanted: Dict[str, list] = {}
-    for i in idx:
-        wanted[f"/axis{i}/plant"] = ["t", "position", "reference", "force"]
-        for kind in ("fixed", "float"):
-            if f"/axis{i}/{kind}" in topics:
-                wanted[f"/axis{i}/{kind}"] = ["t", "iref", "sigma", "branch"]
-    cols = read_columns(r.log, wanted)
-    if all(len(cols[f"/axis{i}/plant"]) == 0 for i in idx):
-        raise UserError(r.path, "/axis0/plant", "has no messages: nothing to plot")
+    cols = _read_axes(r, idx, ["t", "position", "reference", "force"], ["t", "iref", "sigma", "branch"])
     events = _ws_events(plant)
     t_end = max((float(np.nanmax(cols[f"/axis{i}/plant"].col("t"))) for i in idx
                  if len(cols[f"/axis{i}/plant"])), default=0.0)
