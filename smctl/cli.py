@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import os
 import pathlib
 import signal
 import sys
@@ -85,6 +86,17 @@ def validate(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAM
     out.print(table)
 
 
+def _log_writer():
+    """Where the run's log is encoded: $SMCTL_LOG_WRITER (process, inline or auto; default auto)."""
+    from .logproc import WRITER_ENV, WRITERS
+
+    value = os.environ.get(WRITER_ENV, "").strip().lower() or "auto"
+    if value not in WRITERS:
+        _fail(UserError(None, f"environment variable {WRITER_ENV}",
+                        f"expected one of {', '.join(WRITERS)} (where the log is encoded), got {value!r}"))
+    return value
+
+
 @app.command()
 def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
         out_dir: Optional[pathlib.Path] = typer.Option(None, "--out", help="run directory (default results/<spec>/<UTC time>/)"),
@@ -98,6 +110,7 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
     if _is_sweep_file(spec):
         _fail(UserError(spec, "base", "expected an experiment spec; this is a sweep spec (it has base: and no "
                                       f"duration:): run it with `smctl sweep {spec}`"))
+    writer = _log_writer()
     try:
         s, text, res = prepare(spec, controller.value if controller else None)
     except UserError as exc:
@@ -110,7 +123,7 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
     old = signal.getsignal(signal.SIGINT)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        summary = execute(s, text, res, run_dir, plot=plot)
+        summary = execute(s, text, res, run_dir, plot=plot, writer=writer)
     finally:
         signal.signal(signal.SIGINT, old)
     print_summary(out, summary, s, run_dir)

@@ -605,6 +605,31 @@ class McapLogger:
 
         return write
 
+    def record_writer(self, channel_id: int, keys):
+        """``f(log_time_ns, values)``: the JSON object of ``dict(zip(keys, values))`` (encoded as
+        :func:`encode_json_fast` does) on one channel. Same promises as :meth:`writer_for`."""
+        w = self.writer_for(channel_id)
+        keys = tuple(keys)
+        dumps = _orjson_dumps
+
+        def write(log_time_ns: int, values) -> None:
+            m = dict(zip(keys, values))
+            try:  # encode_json_fast, inlined
+                out = dumps(m)
+                if b"null" in out:
+                    out = _encode_json(m).encode()
+            except TypeError:
+                out = _encode_json(m).encode()
+            w(log_time_ns, out)
+
+        return write
+
+    def bind(self, factory, args, methods):
+        """The methods named ``methods`` of ``factory(self, *args)``, an object that writes to this
+        log (the logger of :mod:`smctl.logproc` builds it in its writer process instead)."""
+        obj = factory(self, *args)
+        return tuple(getattr(obj, name) for name in methods)
+
     # -- metadata / attachments -------------------------------------------------------
 
     def metadata(self, name: str, data: Dict[str, str]) -> None:

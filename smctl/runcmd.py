@@ -33,15 +33,16 @@ def prepare_data(data: dict, label: str, controller=None):
     return spec, yaml.safe_dump(data, sort_keys=False), res
 
 
-def execute(spec, text, res, run_dir, plot=False, progress=None):
+def execute(spec, text, res, run_dir, plot=False, progress=None, writer="auto"):
     """Run a prepared spec into ``run_dir`` (must exist): run.mcap, summary.json (and plot.png).
 
-    Returns the summary dict (``status``, ``metrics``, ``assertions``, ...). Raises nothing for a
-    failed or interrupted run: the summary says so.
+    ``writer``: where the log is encoded (:func:`smctl.logproc.open_log`). Returns the summary dict
+    (``status``, ``metrics``, ``assertions``, ...). Raises nothing for a failed or interrupted
+    run: the summary says so.
     """
     from . import runner
 
-    result = runner.run(res, pathlib.Path(run_dir) / "run.mcap", text, progress=progress)
+    result = runner.run(res, pathlib.Path(run_dir) / "run.mcap", text, progress=progress, writer=writer)
     assertions = evaluate_all(spec, result.metrics) if result.status == "ok" else []
     summary = write_summary(run_dir, spec, res, result, assertions)
     if plot and result.status != "failed":

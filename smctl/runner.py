@@ -26,11 +26,11 @@ from firmware_model.registers import IREF_Q, POS_BITS_PER_REV
 from . import __version__, schemas
 from .canbits import frame_bit_length, worst_case_bits
 from .canbus import TimedBus
-from .dbc import Decoder, dbc_text, fast_decoder, load_dbc
 from .derived import Resolved
 from .host import Host
 from .laws import FloatEq17, FloatEq42, FloatSign
-from .mcaplog import McapLogger
+from .framelog import FrameLog
+from .logproc import open_log
 from .metrics import compute
 from .plants import make_plant
 
@@ -152,128 +152,40 @@ class _Progress:
 
 
 class RunIO:
-    """The MCAP logger with the CAN topics, and the timed bus whose frames it logs."""
+    """The run's log (with the CAN topics) and the timed bus whose frames it logs.
+
+    ``writer``: where the log is encoded and written (:func:`smctl.logproc.open_log`: "auto",
+    "process" or "inline"); the file is the same either way.
+    """
 
     from .canbus import _Message
-    from .mcaplog import _encode_json, encode_json_fast
 
-    _encode_json = staticmethod(_encode_json)
-    encode_json_fast = staticmethod(encode_json_fast)
-
-    def __init__(self, spec, mcap_path):
-        self.dec = Decoder(load_dbc(), cache_size=0) if spec.log.decode else None  # frames change: no memo
-        log = self.log = McapLogger(mcap_path, chunk_size=spec.log.chunk_size)
-        self.ch_frames = log.channel("/can/frames", "smctl.CanFrame", schemas.CAN_FRAME)
-        self.ch_events = log.channel("/events", "foxglove.Log", schemas.FOXGLOVE_LOG)
-        self.ch_decoded = {}
-        if self.dec is not None:
-            for m in self.dec.db.messages:
-                self.ch_decoded[m.frame_id] = log.channel(f"/can/decoded/{m.name}", f"smctl.can.{m.name}",
-                                                          schemas.decoded_schema(m))
-        log.attachment("smctl.dbc", "text/plain", dbc_text().encode())
+    def __init__(self, spec, mcap_path, writer="auto"):
+        log = self.log = open_log(mcap_path, chunk_size=spec.log.chunk_size, writer=writer)
+        try:
+            self._standard, self._dicts, self.event = log.bind(
+                FrameLog, (bool(spec.log.decode),), ("standard", "dicts", "event"))
+        except BaseException:
+            log.close()
+            raise
         self.stats = {"frames": 0}
-        self._w_frames = log.writer_for(self.ch_frames)
-        self._w_pairs = {}  # decoded frame id -> pair writer (/can/frames, its /can/decoded channel)
-        self._routes = {}  # (id, sender, length) -> _route
         self.bus = TimedBus(spec.can.bitrate, ["host", "drive"], interface=spec.can.interface,
                             channel=spec.can.channel, on_frame=self.on_frame)
 
-    def event(self, t_ns, level, message):
-        self.log.log(self.ch_events, t_ns, {"timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000},
-                                            "level": level, "message": message, "name": "smctl", "file": "", "line": 0})
-
-    # The CAN payloads as bytes: the dicts of _log_frame_dicts, encoded. A standard data frame's
-    # /can/frames message is
-    #   {"timestamp":{"sec":S,"nsec":N},"id":I,"is_extended":false,"is_remote":false,"is_error":false,
-    #    "dlc":L,"data":[...],"sender":"...","bits":B,"wait_ns":W}
-    # (all ints, booleans and a string: exactly the logger's C JSON encoder's bytes), and its
-    # /can/decoded message is {"timestamp":{"sec":S,"nsec":N}, then the encoding of
-    # {"id": I, signals...} (encode_json_fast: the same values) without its opening brace.
-    # Everything fixed by (id, sender, length) is baked into a per-route template once.
-
-    _DATA_JSON = tuple(b"[" + b",".join([b"%d"] * n) + b"]" for n in range(9))
-    _ROUTES_MAX = 16384
-
-    def _route(self, can_id, sender, n):
-        """(template of /can/frames, body function or None, writer) for frames of this id, sender and
-        length: the writer is the pair writer of /can/frames and the decoded channel when the id has
-        one; ``body(data)`` gives the decoded message's dict, or None for a frame the DBC cannot
-        decode. False if such frames are unusual (logged from dicts)."""
-        if sender.__class__ is not str or can_id.__class__ is not int or not 0 <= can_id < 1 << 29 or n > 8:
-            route = False
-        else:
-            sender_json = self._encode_json(sender).encode().replace(b"%", b"%%")
-            tpl = (b'{"timestamp":{"sec":%%d,"nsec":%%d},"id":%d,"is_extended":false,"is_remote":false,'
-                   b'"is_error":false,"dlc":%d,"data":%%b,"sender":%b,"bits":%%d,"wait_ns":%%d}'
-                   % (can_id, n, sender_json))
-            dec = self.dec
-            m = dec.db.get_message_by_frame_id(can_id) if dec is not None and dec.message_name(can_id) else None
-            if m is None:
-                route = (tpl, None, self._w_frames)
-            elif any(sig.name in ("timestamp", "id") for sig in m.signals):
-                route = False  # a signal shadowing a fixed field: the dict update decides
-            else:
-                body = fast_decoder(m, with_id=True) if n >= m.length else None
-                if body is None:
-                    def body(data, _cid=can_id, _decode=dec.decode):  # the Decoder's general path
-                        name, signals = _decode(_cid, data)
-                        if name is None:
-                            return None
-                        out = {"id": _cid}
-                        out.update(signals)
-                        return out
-                w_pair = self._w_pairs.get(can_id)
-                if w_pair is None:
-                    w_pair = self._w_pairs[can_id] = self.log.pair_writer(self.ch_frames, self.ch_decoded[can_id])
-                route = (tpl, body, w_pair)
-        if len(self._routes) >= self._ROUTES_MAX:  # only a stream of ever new ids or senders gets here
-            self._routes.clear()
-        self._routes[(can_id, sender, n)] = route
-        return route
-
     def on_frame(self, f, msg):
-        t = f.end_ns
+        """Log a completed frame: as one of TimedBus's own messages (a standard data frame, flags
+        False, as it built it, with the frame's id and length) from its values; else from ``msg``."""
         self.stats["frames"] += 1
-        can_id = f.can_id
         data = f.data
-        n = len(data)
-        route = self._routes.get((can_id, f.sender, n))
-        if route is None:
-            route = self._route(can_id, f.sender, n)
-        # the message as received: one of TimedBus's own (a standard data frame, flags False,
-        # as it built it) with the frame's ID and length
-        if (route and data.__class__ is bytes and msg.__class__ is self._Message and msg.arbitration_id == can_id
-                and msg.dlc == n and 0 <= t < 1 << 64):
-            tpl, body_of, w = route
-            sec, nsec = divmod(t, 1_000_000_000)
-            frame = tpl % (sec, nsec, self._DATA_JSON[n] % tuple(data), f.bits, f.start_ns - f.ready_ns)
-            if body_of is None:
-                w(t, frame)
-                return
-            body = body_of(data)
-            if body is None:
-                self._w_frames(t, frame)
-            else:
-                w(t, frame, b'{"timestamp":{"sec":%d,"nsec":%d},%b' % (sec, nsec, self.encode_json_fast(body)[1:]))
+        if msg.__class__ is self._Message and msg.arbitration_id == f.can_id and msg.dlc == len(data):
+            self._standard(f.end_ns, f.can_id, f.sender, data, f.bits, f.start_ns - f.ready_ns)
         else:
-            self._log_frame_dicts(f, msg)
+            self._dicts(f.end_ns, msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame, msg.is_error_frame,
+                        msg.dlc, data, f.sender, f.bits, f.start_ns - f.ready_ns)
 
-    def _log_frame_dicts(self, f, msg):
-        """The frame's messages built as dicts and encoded by the logger (any value types)."""
-        t = f.end_ns
-        data = f.data
-        stamp = {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000}
-        self.log.log(self.ch_frames, t, {
-            "timestamp": stamp, "id": msg.arbitration_id, "is_extended": msg.is_extended_id,
-            "is_remote": msg.is_remote_frame, "is_error": msg.is_error_frame, "dlc": msg.dlc, "data": list(data),
-            "sender": f.sender, "bits": f.bits, "wait_ns": f.start_ns - f.ready_ns,
-        })
-        if self.dec is not None:
-            name, signals = self.dec.decode(f.can_id, data)
-            if name is not None:
-                payload = {"timestamp": stamp, "id": f.can_id}
-                payload.update(signals)
-                self.log.log(self.ch_decoded[f.can_id], t, payload)
+    def close(self):
+        """Finish the log (idempotent): after a normal end, and when a run stops by an exception."""
+        self.log.close()
 
     def configure(self, set_now):
         """Run the bus until idle (the start-up frames); returns the time of the last completion."""
@@ -360,14 +272,17 @@ class EventPump:
             bus.complete()
 
 
+# the keys of a joint axis' messages, in their order in the JSON (values: _Axis.log_tick)
+PLANT_KEYS = ("t", "position", "velocity", "current", "load_current", "reference", "sigma")
+FIXED_KEYS = ("t", "error", "sigma", "iref", "saturated", "error_raw", "sigma_raw", "iref_raw", "encoder",
+              "current_adc")
+FLOAT_KEYS = ("t", "error", "sigma", "iref", "saturated")
+
+
 class _Axis:
     """Everything of one axis in a run: drive, HAL, float law, record, log channels."""
 
     from array import array as _array
-    from .mcaplog import _encode_json, _orjson_dumps
-
-    _encode_json = staticmethod(_encode_json)
-    _orjson_dumps = staticmethod(_orjson_dumps)  # raises TypeError if orjson is missing
 
     def __init__(self, j, ax_spec, ax_res, plant, sensors, spec, rng, bus, log, nominal_gain):
         c = ax_spec.controller
@@ -397,53 +312,46 @@ class _Axis:
         self.ch_fixed = log.channel(f"/axis{j}/fixed", "smctl.LawFixed", schemas.LAW_FIXED) if self.fw_active else None
         self.ch_float = log.channel(f"/axis{j}/float", "smctl.LawFloat", schemas.LAW_FLOAT)
         self.log = log
-        self._w_plant = log.writer_for(self.ch_plant)
-        self._w_fixed = log.writer_for(self.ch_fixed) if self.fw_active else None
-        self._w_float = log.writer_for(self.ch_float)
-        self._writers = (self._w_plant, self._w_fixed, self._w_float) if self.fw_active else (self._w_plant, self._w_float)
+        self._w_plant = log.record_writer(self.ch_plant, PLANT_KEYS)
+        self._w_fixed = log.record_writer(self.ch_fixed, FIXED_KEYS) if self.fw_active else None
+        self._w_float = log.record_writer(self.ch_float, FLOAT_KEYS)
 
     def log_tick(self, t_ns, t, x1, x2, u_prev, load_current, xr, sigma_true, iref_fixed, u_float):
-        """Log this tick's plant, fixed-law and float-law messages.
-
-        The dicts of the message layout, encoded as :func:`encode_json_fast` does (inlined:
-        orjson, and the logger's own encoder for anything orjson rejects or writes ``null``
-        for) and written with the channels' writers.
-        """
+        """Log this tick's plant, fixed-law and float-law messages (the values of their keys)."""
         drive = self.drive
         flaw = self.flaw
         err = drive.err * POS_LSB
-        msgs = [{"t": t, "position": x1, "velocity": x2, "current": u_prev, "load_current": load_current,
-                 "reference": xr, "sigma": sigma_true}]
+        self._w_plant(t_ns, (t, x1, x2, u_prev, load_current, xr, sigma_true))
         if self.fw_active:
             law = drive.law
-            msgs.append({"t": t, "error": err, "sigma": law.sigma * self.sig_lsb, "iref": iref_fixed,
-                         "saturated": bool(law.clipped), "error_raw": drive.err, "sigma_raw": law.sigma,
-                         "iref_raw": drive.iref, "encoder": drive.enc, "current_adc": drive.adc})
-        msgs.append({"t": t, "error": (xr - x1) if self.exact else err, "sigma": flaw.sigma, "iref": u_float,
-                     "saturated": flaw.saturated})
-        dumps = self._orjson_dumps
-        for w, m in zip(self._writers, msgs):
-            try:
-                out = dumps(m)
-                if b"null" in out:
-                    out = self._encode_json(m).encode()
-            except TypeError:
-                out = self._encode_json(m).encode()
-            w(t_ns, out)
+            self._w_fixed(t_ns, (t, err, law.sigma * self.sig_lsb, iref_fixed, bool(law.clipped), drive.err,
+                                 law.sigma, drive.iref, drive.enc, drive.adc))
+        self._w_float(t_ns, (t, (xr - x1) if self.exact else err, flaw.sigma, u_float, flaw.saturated))
 
 
-def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None) -> RunResult:
-    """Run a resolved spec, writing the MCAP log to ``mcap_path``."""
-    spec = res.spec
-    if spec.workspace is not None:
-        from .wsrun import run_workspace
+def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None, writer: str = "auto") -> RunResult:
+    """Run a resolved spec, writing the MCAP log to ``mcap_path`` (``writer``: see :class:`RunIO`).
 
-        return run_workspace(res, mcap_path, spec_text, progress)
-    ss = spec.sensors
+    The log is finished however the run ends (an exception included).
+    """
     wall0 = time.perf_counter()
+    io = RunIO(res.spec, mcap_path, writer)
+    try:
+        if res.spec.workspace is not None:
+            from .wsrun import run_workspace
+
+            return run_workspace(res, io, spec_text, progress, wall0)
+        return _run_axes(res, io, spec_text, progress, wall0)
+    finally:
+        io.close()
+
+
+def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
+    """The joint-space run: one drive node per axis."""
+    spec = res.spec
+    ss = spec.sensors
     rng = random.Random(spec.seed)
     plant = make_plant(spec)
-    io = RunIO(spec, mcap_path)
     log, bus, event, stats = io.log, io.bus, io.event, io.stats
     axes = [_Axis(j, ax_spec, res.axes[j], plant, ss, spec, rng, bus, log, res.axes[j].gain_nominal)
             for j, ax_spec in enumerate(spec.axes)]

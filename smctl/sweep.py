@@ -128,7 +128,9 @@ def run_point(task: dict) -> dict:
         if main and _SIG_STOP is not None:
             signal.signal(_SIG_STOP, _on_stop)
         try:
-            summary = execute(spec, text, res, run_dir, progress=False)
+            # inline log: the sweep's points already keep the CPUs busy (and a dask worker runs
+            # points in threads, where forking a log writer is not safe)
+            summary = execute(spec, text, res, run_dir, progress=False, writer="inline")
         finally:
             if main and _SIG_STOP is not None:
                 signal.signal(_SIG_STOP, signal.SIG_IGN)

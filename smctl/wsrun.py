@@ -20,10 +20,9 @@ from firmware_model.workspace import WorkspaceNode
 from . import schemas
 from .dbc import load_dbc
 from .host import send_parameters
-from .mcaplog import encode_json_fast as enc
 from .derived import nominal_force, nominal_mass_matrix, ws_manifold_slopes
 from .plants import make_plant
-from .runner import EventPump, RunIO, RunResult, _Progress, make_reference
+from .runner import EventPump, RunResult, _Progress, make_reference
 from .wsmetrics import compute_ws
 from .wslaws import FloatWorkspace2, fk
 
@@ -37,6 +36,12 @@ MODES = {"tracking": P.WS_TRACKING, "force": P.WS_FORCE, "compliance": P.WS_COMP
 MODE_NAMES = {v: k for k, v in MODES.items()}
 # the per-tick record of a work-space run (wsmetrics.compute_ws reads it): time, tip, reference, true
 # contact forces, the currents that drive the plant, the branches, the fixed and the float currents
+# the keys of a direction's messages, in their order in the JSON (values: the loop of run_workspace)
+WS_PLANT_KEYS = ("t", "position", "velocity", "current", "load_current", "reference", "force", "joint_position",
+                 "sigma")
+WS_FIXED_KEYS = ("t", "error", "sigma", "iref", "saturated", "branch", "force", "error_raw", "sigma_raw", "iref_raw",
+                 "force_raw", "encoder", "current_adc", "position")
+WS_FLOAT_KEYS = ("t", "error", "sigma", "iref", "saturated", "branch", "force", "position")
 REC_KEYS = ("t", "x", "y", "xr", "yr", "fx", "fy", "u0", "u1", "bx", "by", "fix0", "fix1", "flt0", "flt1")
 
 
@@ -144,15 +149,14 @@ class WsHost:
             self.heartbeats += 1
 
 
-def run_workspace(res, mcap_path, spec_text, progress=None) -> RunResult:
+def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
+    """The work-space run on ``io`` (a :class:`~smctl.runner.RunIO`), started at ``wall0``."""
     spec = res.spec
     ws = spec.workspace
     wc = ws.controller
     ss = spec.sensors
-    wall0 = time.perf_counter()
     random.Random(spec.seed)  # no random inputs in this task; the seed is kept for the record
     plant = make_plant(spec)
-    io = RunIO(spec, mcap_path)
     log, bus = io.log, io.bus
     enc_lsb = 2.0 * math.pi / 2**ss.encoder_bits
     adc_lsb = 2.0 * ss.current_adc_range / 2**ss.current_adc_bits
@@ -191,12 +195,12 @@ def run_workspace(res, mcap_path, spec_text, progress=None) -> RunResult:
     log.metadata("smctl.run", meta)
     io.event(0, 2, f"configured the work-space controller (node {node_id}); experiment starts at {t0} ns")
 
-    ch = []  # per direction: writers of the plant, fixed and float topics (already-encoded JSON)
+    ch = []  # per direction: writers of the plant, fixed and float topics (values of their keys)
     for i in range(2):
-        ch.append(tuple(log.writer_for(log.channel(topic, name, schema)) for topic, name, schema in (
-            (f"/axis{i}/plant", "smctl.PlantState", schemas.PLANT),
-            (f"/axis{i}/fixed", "smctl.LawFixed", schemas.LAW_FIXED),
-            (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT))))
+        ch.append(tuple(log.record_writer(log.channel(topic, name, schema), keys) for topic, name, schema, keys in (
+            (f"/axis{i}/plant", "smctl.PlantState", schemas.PLANT, WS_PLANT_KEYS),
+            (f"/axis{i}/fixed", "smctl.LawFixed", schemas.LAW_FIXED, WS_FIXED_KEYS),
+            (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT, WS_FLOAT_KEYS))))
     T_ns, host_ns, n = res.T_ns, res.host_ns, res.n_ticks
     T = T_ns / 1e9
     decim = spec.log.decimation
@@ -241,19 +245,13 @@ def run_workspace(res, mcap_path, spec_text, progress=None) -> RunResult:
                 xf = fk(l1, l2, qs[0], qs[1])
                 for i in (0, 1):
                     chp, chf, chl = ch[i]
-                    chp(t_ns, enc({"t": t, "position": pos[i], "velocity": vel[i], "current": cur[i],
-                                        "load_current": 0.0, "reference": xref[i], "force": f_true[i],
-                                        "joint_position": q[i], "sigma": 0.0}))
-                    chf(t_ns, enc({
-                        "t": t, "error": node.e[i] * WS_IN_LSB, "sigma": (node.sp[i] * WS_IN_LSB if not node.branch[i]
-                                                                         else node.sf[i] * F_LSB),
-                        "iref": u_fixed[i], "saturated": bool(node.clipped2[i]), "branch": node.branch[i],
-                        "force": fm[i], "error_raw": node.e[i], "sigma_raw": node.sp[i], "iref_raw": node.iref2[i],
-                        "force_raw": node.force[i], "encoder": node.enc2[i], "current_adc": node.adc2[i],
-                        "position": node.x[i] * WS_IN_LSB}))
-                    chl(t_ns, enc({"t": t, "error": xref[i] - xf[i], "sigma": flaw.sigma[i], "iref": u_float[i],
-                                        "saturated": flaw.saturated[i], "branch": 1 if flaw.branch[i] == "force" else 0,
-                                        "force": fm[i], "position": xf[i]}))
+                    chp(t_ns, (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0))
+                    chf(t_ns, (t, node.e[i] * WS_IN_LSB,
+                               node.sp[i] * WS_IN_LSB if not node.branch[i] else node.sf[i] * F_LSB,
+                               u_fixed[i], bool(node.clipped2[i]), node.branch[i], fm[i], node.e[i], node.sp[i],
+                               node.iref2[i], node.force[i], node.enc2[i], node.adc2[i], node.x[i] * WS_IN_LSB))
+                    chl(t_ns, (t, xref[i] - xf[i], flaw.sigma[i], u_float[i], flaw.saturated[i],
+                               1 if flaw.branch[i] == "force" else 0, fm[i], xf[i]))
             if k & 0x3FFF == 0:
                 prog.update(k)
                 if not all(abs(v) < 1e3 for v in q):

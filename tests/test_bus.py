@@ -71,13 +71,16 @@ def test_run_bus_load_is_the_logged_bus_time(small_run):
 
 
 def test_frame_logging_fast_path_equals_the_dict_path(tmp_path):
-    """RunIO.on_frame writes each frame from per-route byte templates; RunIO._log_frame_dicts builds
-    the same messages as dicts for the logger's encoder. Every DBC message (random payloads, also
-    too short for its layout), an unknown ID, an empty frame and two senders: same messages read back."""
+    """RunIO.on_frame writes each frame from per-route byte templates (FrameLog.standard, in the run's
+    process or in the log writer's); FrameLog.dicts builds the same messages as dicts for the
+    logger's encoder. Every DBC message (random payloads, also too short for its layout), an unknown
+    ID, an empty frame and two senders: same messages read back."""
     import random
 
     from smctl.canbus import Frame, _Message
     from smctl.dbc import load_dbc
+    from smctl.framelog import FrameLog
+    from smctl.mcaplog import McapLogger
     from smctl.runcmd import prepare
     from smctl.runner import RunIO
 
@@ -92,16 +95,28 @@ def test_frame_logging_fast_path_equals_the_dict_path(tmp_path):
                 frames.append((m.frame_id, bytes(rnd.randrange(256) for _ in range(n)), rnd.choice(["host", "drive"])))
     frames += [(0x7FF, b"\x01\x02", "host"), (0x080, b"", "host"), (0x7FF, b"", "drive")]
     logs = {}
-    for path in ("fast", "dicts"):
-        io = RunIO(spec, tmp_path / f"{path}.mcap")
+    for path in ("inline", "process", "dicts"):
+        if path == "dicts":
+            log = McapLogger(tmp_path / f"{path}.mcap")
+            fl = FrameLog(log)
+        else:
+            io = RunIO(spec, tmp_path / f"{path}.mcap", writer=path)
+            assert io.log.__class__.__name__ == ("McapLogger" if path == "inline" else "ProcessLog")
         for seq, (cid, data, sender) in enumerate(frames):
             t = 1_000_000_007 * (seq + 1)
             f = Frame(cid, data, sender, t - 5000, seq)
             f.start_ns, f.end_ns, f.bits = t - 3000, t, 3000
             msg = _Message.standard(cid, data, t / 1e9)
-            (io.on_frame if path == "fast" else io._log_frame_dicts)(f, msg)
-        io.bus.shutdown()
-        io.log.close()
+            if path == "dicts":
+                fl.dicts(t, cid, False, False, False, len(data), data, sender, 3000, 2000)
+            else:
+                io.on_frame(f, msg)
+        if path == "dicts":
+            log.close()
+        else:
+            io.bus.shutdown()
+            io.close()
         logs[path] = [m for m in open_run(tmp_path / f"{path}.mcap").messages() if m[0].startswith("/can/")]
-    assert len(logs["fast"]) > len(frames)  # decoded messages too
-    assert logs["fast"] == logs["dicts"]
+    assert len(logs["inline"]) > len(frames)  # decoded messages too
+    assert logs["inline"] == logs["dicts"]
+    assert logs["process"] == logs["dicts"]

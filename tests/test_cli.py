@@ -174,7 +174,7 @@ def test_ctrl_c_finishes_the_file_and_exits_130(tmp_path):
     assert any("interrupted" in m["message"] for _, _, m in log.messages(["/events"]))
 
 
-def test_sigkill_loses_at_most_the_open_chunk(tmp_path):
+def _start_long_run(tmp_path, new_session=False):
     data = yaml.safe_load((EXP / "fig1a_sign_1us.yaml").read_text())
     data["duration"] = 20.0
     data.pop("assertions")
@@ -182,20 +182,46 @@ def test_sigkill_loses_at_most_the_open_chunk(tmp_path):
     spec = tmp_path / "long.yaml"
     spec.write_text(yaml.safe_dump(data))
     out = tmp_path / "run"
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SMCTL_LOG_WRITER="process")
     p = subprocess.Popen([sys.executable, "-m", "smctl.cli", "run", str(spec), "--out", str(out)], cwd=tmp_path,
-                         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=new_session)
     mcap = out / "run.mcap"
     deadline = time.time() + 60
     while time.time() < deadline and not (mcap.exists() and mcap.stat().st_size > 6 * 65536):
         time.sleep(0.05)
+    return p, out, mcap
+
+
+def test_sigkill_of_the_run_leaves_the_log_finished_by_its_writer(tmp_path):
+    """The log writer process (smctl.logproc) outlives a SIGKILLed run: it applies what it was handed
+    and finishes the file (summary, footer), so nothing is cut off."""
+    p, out, mcap = _start_long_run(tmp_path)
     p.kill()
     p.wait(timeout=30)
+    deadline = time.time() + 30
+    while True:  # the writer finishes on its own, after the run is gone
+        log = open_run(out)
+        if not log.truncated or time.time() > deadline:
+            break
+        time.sleep(0.1)
+    assert not log.truncated, log.truncation_reason
+    msgs = list(log.raw_messages())
+    assert len(msgs) > 10_000
+    assert {"/axis0/plant", "/axis0/fixed", "/can/frames"} <= {m[0] for m in msgs}
+    assert not (out / "summary.json").exists()  # the run itself did not finish
+
+
+def test_sigkill_of_run_and_writer_loses_at_most_the_open_chunk(tmp_path):
+    """Both processes killed (the process group): the file holds whole chunks up to at most one
+    chunk (plus its compressed framing) before its end, all readable."""
+    p, out, mcap = _start_long_run(tmp_path, new_session=True)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait(timeout=30)
+    time.sleep(0.5)  # the writer (reaped by init) wrote what it wrote
     size = mcap.stat().st_size
     log = open_run(out)
     assert log.truncated
     msgs = list(log.raw_messages())
     assert msgs, "whole chunks before the kill must be readable"
-    # what was read occupies the file up to at most one chunk (plus a chunk's compressed framing) before its end
     assert log.truncated_at is not None and size - log.truncated_at <= 65536 + 4096
     assert {"/axis0/plant", "/axis0/fixed", "/can/frames"} <= {m[0] for m in msgs}

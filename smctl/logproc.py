@@ -1,0 +1,321 @@
+"""A run log written by a second process: the run hands over values, the writer encodes.
+
+Encoding the log is about half of a run's work (JSON of every CAN frame and its decoded
+signals, the axis messages, zstd, the file), and none of it feeds back into the simulation. On a
+machine with two cores :class:`ProcessLog` moves it to a forked writer process. It has the
+interface of :class:`~smctl.mcaplog.McapLogger` that runs use (``channel``, ``writer_for``,
+``pair_writer``, ``record_writer``, ``bind``, ``log``, ``log_bytes``, ``metadata``, ``attachment``,
+``close``); every call becomes an operation in a batch, and full batches go to the writer as one
+pickle through a pipe. The writer holds an ordinary ``McapLogger`` and applies the operations
+in the order they were made, so the file is byte for byte the one the run would have written
+itself (``tests/test_logproc.py`` compares them).
+
+- Hot calls return at once; ``channel`` waits for the writer's answer (it returns the id, or
+  raises what ``McapLogger.channel`` raised). An error in the writer (a full disk, a bad
+  argument) is raised in the run at its next batch hand-over, or by ``close``, as the exception
+  the writer got.
+- ``close`` hands over the rest, waits for the writer to finish the file and reap it.
+- The writer ignores SIGINT, SIGTERM and SIGHUP: Ctrl-C reaches the run (which finishes its log
+  as before), and when the run dies without closing (SIGKILL), its end of the pipe closes; the
+  writer applies everything it received and finishes the file properly. What the run had not yet
+  handed over (at most one batch, :attr:`ProcessLog.BATCH` operations) is lost then. If both
+  processes are killed, the open chunk, the batch the writer was applying, and whatever the pipe
+  held are lost.
+- Full batches block the run while the writer is behind (the pipe is the buffer): memory stays
+  bounded.
+
+:func:`open_log` picks this logger when a second CPU is there to run it and the caller may have
+a child process (a pool worker may not), and the in-process ``McapLogger`` otherwise.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pathlib
+import pickle
+import signal
+import weakref
+
+from .mcaplog import McapLogger
+
+_OPEN = weakref.WeakSet()  # this process's open ProcessLogs (their pipe ends are closed in a new writer)
+
+# fixed operations; handlers registered later take the next numbers
+_REG, _CALL, _CLOSE = 0, 1, 2
+_FIRST_HANDLER = 3
+
+
+def can_fork_writer() -> bool:
+    """A second CPU for the writer, and a process that may fork one (not a daemonic pool worker)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover (not Linux)
+        cpus = os.cpu_count() or 1
+    return (cpus >= 2 and "fork" in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon)
+
+
+WRITERS = ("auto", "process", "inline")
+#: the environment variable with which a user of ``smctl run`` chooses the writer (smctl.cli)
+WRITER_ENV = "SMCTL_LOG_WRITER"
+
+
+def open_log(path, chunk_size=64 * 1024, writer="auto", **kwargs):
+    """A run's logger for ``path``: ``writer`` "process" (:class:`ProcessLog`), "inline"
+    (:class:`McapLogger`), or "auto" (the process where :func:`can_fork_writer`)."""
+    if writer not in WRITERS:
+        raise ValueError(f"log writer must be one of {WRITERS}, got {writer!r}")
+    if writer == "process" or (writer == "auto" and can_fork_writer()):
+        return ProcessLog(path, chunk_size=chunk_size, **kwargs)
+    return McapLogger(path, chunk_size=chunk_size, **kwargs)
+
+
+class ProcessLog:
+    """:class:`McapLogger`'s interface; the logger itself runs in a forked writer process."""
+
+    #: operations per batch handed to the writer (Fig. 4: ~10 per 1 ms tick)
+    BATCH = 2048
+
+    def __init__(self, path, **kwargs):
+        self.path = pathlib.Path(path)
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=True)
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, str(path), kwargs),
+                                 name="smctl-log-writer")
+        self._proc.start()
+        child.close()
+        _OPEN.add(self)
+        self._buf = []
+        self._ops = _FIRST_HANDLER
+        self._closed = False
+        self._failed = None  # the writer's error, once raised here
+        self._fixed = {}  # McapLogger method name -> its queued call
+        try:
+            self._sync("opened")  # the writer's McapLogger exists (or its error is raised here)
+        except BaseException:
+            self._shut()
+            raise
+
+    # -- plumbing -----------------------------------------------------------------------
+
+    def _flush(self, poll=True):
+        """Hand the batch over; raise the writer's error if it sent one."""
+        if self._failed is not None:
+            raise self._failed
+        buf = self._buf
+        if buf:
+            data = pickle.dumps(buf, protocol=pickle.HIGHEST_PROTOCOL)
+            buf.clear()
+            # a signal handler raising (Ctrl-C) mid-write would leave half a message in the pipe
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                self._conn.send_bytes(data)
+            except OSError:  # BrokenPipeError and the like: the writer is gone
+                self._writer_died()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        if poll and self._conn.poll():  # unasked, the writer speaks only to say it failed
+            self._answer()
+
+    def _answer(self):
+        try:
+            kind, value = self._conn.recv()
+        except (EOFError, OSError):
+            self._writer_died()
+        if kind == "error":  # the writer failed: every later call raises it too
+            self._failed = value
+            raise value
+        if kind == "raise":  # the call raised (McapLogger.channel's ValueError): the writer goes on
+            raise value
+        return value
+
+    def _writer_died(self):
+        self._proc.join(5)
+        self._failed = RuntimeError(f"the log writer of {self.path} stopped (exit code {self._proc.exitcode})")
+        raise self._failed
+
+    def _sync(self, name, *args):
+        """Hand over the batch and ``name(*args)`` on the writer's logger; its result."""
+        self._check_open()
+        self._buf.append((_CALL, (name, args)))
+        self._flush(poll=False)
+        return self._answer()
+
+    def _register(self, kind, name, args=()):
+        """A new operation number, and its handler in the writer: ``kind`` "call" is the result of
+        the logger's ``name(*args)``; "method" its method ``name``; "object" the object
+        ``name(logger, *args)`` (numbered, not a handler); "of" the method ``name`` of object ``args``."""
+        op = self._ops
+        self._ops += 1
+        self._buf.append((_REG, (op, kind, name, args)))
+        return op
+
+    def _hot(self, op):
+        """``f(*args)``: the operation ``op`` with these arguments, queued."""
+        buf = self._buf
+        append = buf.append
+        limit = self.BATCH
+        flush = self._flush
+
+        def call(*args):
+            append((op, args))
+            if len(buf) >= limit:
+                flush()
+
+        return call
+
+    def _check_open(self):
+        if self._closed:
+            raise ValueError(f"McapLogger for {self.path} is closed")
+
+    def _queued(self, name):
+        f = self._fixed.get(name)
+        if f is None:
+            f = self._fixed[name] = self._hot(self._register("method", name))
+        return f
+
+    # -- McapLogger's interface ---------------------------------------------------------------
+
+    def channel(self, topic, schema_name, json_schema):
+        return self._sync("channel", topic, schema_name, json_schema)
+
+    def writer_for(self, channel_id):
+        return self._hot(self._register("call", "writer_for", (channel_id,)))
+
+    def pair_writer(self, channel_a, channel_b):
+        return self._hot(self._register("call", "pair_writer", (channel_a, channel_b)))
+
+    def record_writer(self, channel_id, keys):
+        return self._hot(self._register("call", "record_writer", (channel_id, tuple(keys))))
+
+    def bind(self, factory, args, methods):
+        obj = self._register("object", factory, tuple(args))
+        return tuple(self._hot(self._register("of", name, obj)) for name in methods)
+
+    def log(self, channel_id, log_time_ns, msg):
+        self._check_open()
+        self._queued("log")(channel_id, log_time_ns, msg)
+
+    def log_bytes(self, channel_id, log_time_ns, payload):
+        self._check_open()
+        self._queued("log_bytes")(channel_id, log_time_ns, bytes(payload))
+
+    def metadata(self, name, data):
+        self._check_open()
+        self._queued("metadata")(name, dict(data))
+
+    def attachment(self, name, media_type, data, log_time_ns=0):
+        self._check_open()
+        self._queued("attachment")(name, media_type, bytes(data), log_time_ns)
+
+    def close(self):
+        """Hand over the rest, have the writer finish the file, and reap it; idempotent. An error
+        of the writer not raised before is raised here."""
+        if self._closed:
+            return
+        try:
+            if self._failed is None:
+                self._closed = True
+                self._buf.append((_CLOSE, ()))
+                self._flush(poll=False)
+                self._answer()
+        finally:
+            self._shut()
+
+    def _shut(self):
+        self._closed = True
+        _OPEN.discard(self)
+        try:
+            self._conn.close()
+        finally:
+            self._proc.join(60)
+            if self._proc.exitcode is None:  # pragma: no cover (a writer that does not finish)
+                self._proc.kill()
+                self._proc.join()
+
+    @property
+    def closed(self):
+        return self._closed
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _serve(conn, parent_end, path, kwargs):
+    """The writer: apply the batches to a McapLogger until close or the end of the pipe."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    parent_end.close()  # or the pipe would never end when the run dies
+    for other in list(_OPEN):  # other runs' pipe ends, inherited by the fork
+        try:
+            other._conn.close()
+        except OSError:  # pragma: no cover
+            pass
+    log = None
+    error = None
+    handlers = {}
+    objects = {}
+    try:
+        log = McapLogger(path, **kwargs)
+    except Exception as e:  # noqa: BLE001 (raised in the run)
+        error = e
+    done = False
+    while not done:
+        try:
+            batch = pickle.loads(conn.recv_bytes())
+        except (EOFError, OSError):
+            break  # the run is gone: finish the file with what came
+        for op, args in batch:
+            if op == _CLOSE:
+                done = True
+                break
+            if op == _CALL:
+                name, a = args
+                if error is not None:
+                    _reply(conn, "error", error)
+                    continue
+                try:
+                    _reply(conn, "ok", None if name == "opened" else getattr(log, name)(*a))
+                except Exception as e:  # noqa: BLE001 (raised in the run, as McapLogger would)
+                    _reply(conn, "raise", e)
+                continue
+            if error is not None:
+                continue  # after a failure: drained, not applied
+            try:
+                if op == _REG:
+                    num, kind, name, a = args
+                    if kind == "call":
+                        handlers[num] = getattr(log, name)(*a)
+                    elif kind == "method":
+                        handlers[num] = getattr(log, name)
+                    elif kind == "object":
+                        objects[num] = name(log, *a)
+                    else:
+                        handlers[num] = getattr(objects[a], name)
+                else:
+                    handlers[op](*args)
+            except Exception as e:  # noqa: BLE001
+                error = e
+                _reply(conn, "error", e)
+    if log is not None:
+        try:
+            log.close()
+        except Exception as e:  # noqa: BLE001
+            if error is None:
+                error = e
+    if done:
+        _reply(conn, "error" if error is not None else "ok", error)
+    conn.close()
+
+
+def _reply(conn, kind, value):
+    try:
+        conn.send((kind, value))
+    except (pickle.PicklingError, TypeError, AttributeError):
+        conn.send((kind, RuntimeError(f"{type(value).__name__}: {value}")))
+    except OSError:
+        pass

@@ -1,0 +1,226 @@
+"""The log written by a second process (smctl.logproc): same file, errors raised in the run, and a
+writer that outlives a killed run."""
+
+import hashlib
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+import yaml
+
+from conftest import EXPERIMENTS, ROOT
+from smctl import runner
+from smctl.logproc import ProcessLog, can_fork_writer, open_log
+from smctl.mcaplog import McapLogger, open_run
+from smctl.runcmd import prepare
+
+SCHEMA = {"type": "object", "properties": {"v": {"type": "number"}}}
+
+
+def _sha(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize("name", ["fig4_compliance", "fig3_step_coupled", "fig1c_eq42"])
+def test_a_run_logged_by_the_writer_process_is_the_inline_file(tmp_path, name):
+    """Work-space, multi-axis and single-axis runs: byte for byte the same log either way."""
+    spec, text, res = prepare(EXPERIMENTS / f"{name}.yaml")
+    files = {}
+    for writer in ("inline", "process"):
+        files[writer] = tmp_path / f"{writer}.mcap"
+        result = runner.run(res, files[writer], text, progress=False, writer=writer)
+        assert result.status == "ok"
+    assert files["inline"].stat().st_size > 100_000
+    assert _sha(files["inline"]) == _sha(files["process"])
+    assert not multiprocessing.active_children()  # the writer is reaped
+
+
+def test_open_log_picks_the_writer(tmp_path):
+    assert isinstance(open_log(tmp_path / "a.mcap", writer="inline"), McapLogger)
+    log = open_log(tmp_path / "b.mcap", writer="process")
+    assert isinstance(log, ProcessLog)
+    log.close()
+    with pytest.raises(ValueError, match="log writer"):
+        open_log(tmp_path / "c.mcap", writer="thread")
+
+
+def test_logger_interface_and_order_are_kept(tmp_path):
+    """Every call of McapLogger's interface, interleaved, gives the file McapLogger gives."""
+    def write(log):
+        ch = log.channel("/a", "s.A", SCHEMA)
+        assert log.channel("/a", "s.A", SCHEMA) == ch  # the same id again
+        chb = log.channel("/b", "s.A", SCHEMA)
+        w = log.writer_for(ch)
+        r = log.record_writer(chb, ("v", "ok"))
+        p = log.pair_writer(ch, chb)
+        log.attachment("a.txt", "text/plain", b"attached", 5)
+        for k in range(5000):
+            w(10 * k, b'{"v":%d}' % k)
+            r(10 * k + 1, (k * 0.5, k % 2 == 0))
+            if k % 1000 == 0:
+                log.log(chb, 10 * k + 2, {"v": float("nan")})  # the standard encoder's NaN
+                log.log_bytes(ch, 10 * k + 3, bytearray(b'{"v":-1}'))
+                log.metadata(f"m{k}", {"k": str(k)})
+                p(10 * k + 4, b'{"v":1}', b'{"v":2}')
+        log.close()
+        log.close()  # idempotent
+
+    write(McapLogger(tmp_path / "inline.mcap"))
+    write(ProcessLog(tmp_path / "process.mcap"))
+    assert _sha(tmp_path / "inline.mcap") == _sha(tmp_path / "process.mcap")
+
+
+def test_errors_in_the_writer_are_raised_in_the_run(tmp_path):
+    log = ProcessLog(tmp_path / "x.mcap")
+    ch = log.channel("/a", "s.A", SCHEMA)
+    with pytest.raises(ValueError, match="already registered"):  # answered at once
+        log.channel("/a", "s.B", SCHEMA)
+    w = log.writer_for(ch)
+    w(1, b'{"v":1}')
+    log.log(99, 2, {"v": 2})  # an unknown channel: found by the writer, raised here at close
+    with pytest.raises(ValueError, match="unknown channel id 99"):
+        log.close()
+    assert log.closed
+    assert not multiprocessing.active_children()
+    read = open_run(tmp_path / "x.mcap")
+    assert not read.truncated  # the writer still finished the file
+    assert [m for _, _, m in read.messages()] == [{"v": 1}]
+
+
+def test_an_error_is_raised_at_the_next_hand_over(tmp_path):
+    log = ProcessLog(tmp_path / "x.mcap")
+    log.BATCH = 4
+    log.log(99, 1, {"v": 1})
+    with pytest.raises(ValueError, match="unknown channel id 99"):
+        for k in range(10_000):  # raised once the writer has answered, well before the end
+            log.metadata("m", {"k": str(k)})
+            time.sleep(0.0005)
+    assert k < 10_000 - 1
+    with pytest.raises(ValueError, match="unknown channel id 99"):  # and at every later hand-over
+        for k in range(log.BATCH):
+            log.metadata("m", {"k": "after"})
+    log.close()  # raised already: not again
+    assert not multiprocessing.active_children()
+
+
+def test_a_file_that_cannot_be_opened_fails_at_once(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        ProcessLog(tmp_path / "missing" / "x.mcap")
+    assert not multiprocessing.active_children()
+
+
+def test_a_dead_writer_is_reported(tmp_path):
+    log = ProcessLog(tmp_path / "x.mcap")
+    log.BATCH = 1
+    ch = log.channel("/a", "s.A", SCHEMA)
+    w = log.writer_for(ch)
+    os.kill(log._proc.pid, signal.SIGKILL)
+    log._proc.join(10)
+    with pytest.raises(RuntimeError, match="log writer .* stopped"):
+        for k in range(1000):
+            w(k, b'{"v":1}')
+    log.close()
+    assert not multiprocessing.active_children()
+
+
+def test_an_exception_in_the_run_still_finishes_the_log(tmp_path, monkeypatch):
+    spec, text, res = prepare(EXPERIMENTS / "fig1c_eq42.yaml")
+    from smctl import plants
+
+    calls = {"n": 0}
+    cls = type(plants.make_plant(spec))
+    orig = cls.advance
+
+    def advance(self, *a):
+        calls["n"] += 1
+        if calls["n"] == 500:
+            raise RuntimeError("plant model broke")
+        return orig(self, *a)
+
+    monkeypatch.setattr(cls, "advance", advance)
+    with pytest.raises(RuntimeError, match="plant model broke"):
+        runner.run(res, tmp_path / "run.mcap", text, progress=False, writer="process")
+    assert not multiprocessing.active_children()
+    read = open_run(tmp_path / "run.mcap")
+    assert not read.truncated
+    assert sum(1 for _ in read.messages(["/axis0/plant"])) > 0
+
+
+def test_the_writer_outlives_a_killed_process_and_keeps_what_it_was_handed(tmp_path):
+    """SIGKILL of the process that writes: every batch handed over is in the finished file."""
+    path = tmp_path / "k.mcap"
+    script = textwrap.dedent(f"""
+        import os, signal, sys
+        sys.path.insert(0, {str(ROOT)!r})
+        from smctl.logproc import ProcessLog
+        log = ProcessLog({str(path)!r})
+        log.BATCH = 1  # each call handed over at once
+        w = log.writer_for(log.channel("/a", "s.A", {SCHEMA!r}))
+        for k in range(1000):
+            w(k, b'{{"v":%d}}' % k)
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    p = subprocess.run([sys.executable, "-c", script], timeout=60)
+    assert p.returncode == -signal.SIGKILL
+    deadline = time.time() + 30
+    while True:
+        read = open_run(path)
+        if not read.truncated or time.time() > deadline:
+            break
+        time.sleep(0.05)
+    assert not read.truncated
+    assert [m["v"] for _, _, m in read.messages()] == list(range(1000))
+
+
+def test_ctrl_c_to_the_process_group_finishes_the_log(tmp_path):
+    """A terminal's Ctrl-C reaches the run and its writer; the writer ignores it, the run finishes."""
+    data = yaml.safe_load((EXPERIMENTS / "fig1a_sign_1us.yaml").read_text())
+    data["duration"] = 20.0
+    data.pop("assertions")
+    spec = tmp_path / "long.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    out = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SMCTL_LOG_WRITER="process")
+    p = subprocess.Popen([sys.executable, "-m", "smctl.cli", "run", str(spec), "--out", str(out)], cwd=tmp_path,
+                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.time() + 30
+    while not (out / "run.mcap").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    os.killpg(p.pid, signal.SIGINT)
+    output, _ = p.communicate(timeout=60)
+    assert p.returncode == 130, output
+    read = open_run(out)
+    assert not read.truncated
+    assert any("interrupted" in m["message"] for _, _, m in read.messages(["/events"]))
+
+
+def _in_pool_worker(_):
+    return can_fork_writer()
+
+
+def test_no_writer_process_where_a_child_is_not_allowed():
+    """A daemonic pool worker may not fork a child: the run's log stays inline there."""
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.map(_in_pool_worker, [0]) == [False]
+
+
+def test_a_sweep_point_logs_inline(tmp_path, monkeypatch):
+    """Sweep points already fill the CPUs: they do not fork writers."""
+    from smctl import logproc, sweep
+
+    def refuse(*a, **k):
+        raise AssertionError("a sweep point forked a log writer")
+
+    monkeypatch.setattr(logproc, "ProcessLog", refuse)
+    data = yaml.safe_load((EXPERIMENTS / "fig1c_eq42.yaml").read_text())
+    data["duration"] = 0.5
+    out = sweep.run_point({"index": 0, "data": data, "label": "p0", "controller": None,
+                           "run_dir": str(tmp_path / "p0"), "lyapunov": None, "trace": None})
+    assert out["status"] == "ok", out
+    assert (tmp_path / "p0" / "run.mcap").exists()
