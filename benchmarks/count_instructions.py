@@ -32,38 +32,49 @@ from smctl.runcmd import prepare
 spec, text, res = prepare(pathlib.Path({spec!r}))
 if {run!r}:
     with tempfile.TemporaryDirectory() as d:
-        runner.run(res, pathlib.Path(d) / "run.mcap", text, progress=False)
+        runner.run(res, pathlib.Path(d) / "run.mcap", text, progress=False, writer={writer!r})
 """
 
 
-def count(spec: pathlib.Path, run: bool) -> int:
+def count(spec: pathlib.Path, run: bool, writer: str = "inline") -> tuple:
+    """(instructions of the run's process, of its log writer process or 0)."""
     with tempfile.TemporaryDirectory() as d:
         script = pathlib.Path(d) / "child.py"
-        script.write_text(_CHILD.format(root=str(ROOT), spec=str(spec), run=run))
+        script.write_text(_CHILD.format(root=str(ROOT), spec=str(spec), run=run, writer=writer))
         out = subprocess.run(
             ["valgrind", "--tool=cachegrind", "--cache-sim=no", "--cachegrind-out-file=/dev/null",
              sys.executable, str(script)],  # the interpreter itself (a pyenv shim is a shell script)
             capture_output=True, text=True, check=True)
-    m = re.search(r"I\s+refs:\s+([\d,]+)", out.stderr)
-    if not m:
+    # valgrind follows the fork: one count per process, each line prefixed with its pid
+    first = re.search(r"==(\d+)==", out.stderr)
+    counts = {pid: int(n.replace(",", "")) for pid, n in re.findall(r"==(\d+)==\s+I\s+refs:\s+([\d,]+)", out.stderr)}
+    if not first or first.group(1) not in counts:
         raise RuntimeError(f"no instruction count in valgrind's output:\n{out.stderr[-2000:]}")
-    return int(m.group(1).replace(",", ""))
+    main = counts.pop(first.group(1))
+    return main, sum(counts.values())
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("spec", type=pathlib.Path)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--writer", choices=("inline", "process"), default="inline",
+                    help="where the log is encoded (process: the writer's count is given apart)")
     args = ap.parse_args(argv)
     if shutil.which("valgrind") is None:
         print("valgrind is not installed (apt-get install valgrind)", file=sys.stderr)
         return 2
-    runs = []
+    runs, writers = [], []
     for _ in range(args.repeats):
-        runs.append(count(args.spec.resolve(), True) - count(args.spec.resolve(), False))
+        (m1, w1), (m0, w0) = count(args.spec.resolve(), True, args.writer), count(args.spec.resolve(), False)
+        runs.append(m1 - m0)
+        writers.append(w1 - m0 if w1 else 0)  # a forked writer's count starts from its parent's
     runs.sort()
+    writers.sort()
     print(f"{args.spec}: {runs[0] / 1e9:.3f} G instructions per run (set-up subtracted; "
           f"{', '.join(f'{r / 1e9:.3f}' for r in runs)} over {len(runs)} repeat(s))")
+    if args.writer == "process":
+        print(f"  log writer process: {writers[0] / 1e9:.3f} G instructions")
     return 0
 
 

@@ -4,9 +4,9 @@ Encoding the log is about half of a run's work (JSON of every CAN frame and its 
 signals, the axis messages, zstd, the file), and none of it feeds back into the simulation. On a
 machine with two cores :class:`ProcessLog` moves it to a forked writer process. It has the
 interface of :class:`~smctl.mcaplog.McapLogger` that runs use (``channel``, ``writer_for``,
-``pair_writer``, ``record_writer``, ``bind``, ``log``, ``log_bytes``, ``metadata``, ``attachment``,
-``close``); every call becomes an operation in a batch, and full batches go to the writer as one
-pickle through a pipe. The writer holds an ordinary ``McapLogger`` and applies the operations
+``pair_writer``, ``records_writer``, ``bind``, ``log``, ``log_bytes``, ``metadata``, ``attachment``,
+``close``); every call becomes an operation in a batch, and full batches go to the writer through
+a pipe (as one ``marshal`` string where the values allow, a pickle otherwise). The writer holds an ordinary ``McapLogger`` and applies the operations
 in the order they were made, so the file is byte for byte the one the run would have written
 itself (``tests/test_logproc.py`` compares them).
 
@@ -30,6 +30,7 @@ a child process (a pool worker may not), and the in-process ``McapLogger`` other
 
 from __future__ import annotations
 
+import marshal
 import multiprocessing
 import os
 import pathlib
@@ -105,7 +106,10 @@ class ProcessLog:
             raise self._failed
         buf = self._buf
         if buf:
-            data = pickle.dumps(buf, protocol=pickle.HIGHEST_PROTOCOL)
+            try:  # marshal: twice as fast as pickle for the run's plain values (ints, floats, bytes, str)
+                data = b"M" + marshal.dumps(buf)
+            except ValueError:  # a class (bind), or any other object
+                data = b"P" + pickle.dumps(buf, protocol=pickle.HIGHEST_PROTOCOL)
             buf.clear()
             # a signal handler raising (Ctrl-C) mid-write would leave half a message in the pipe
             old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
@@ -186,8 +190,8 @@ class ProcessLog:
     def pair_writer(self, channel_a, channel_b):
         return self._hot(self._register("call", "pair_writer", (channel_a, channel_b)))
 
-    def record_writer(self, channel_id, keys):
-        return self._hot(self._register("call", "record_writer", (channel_id, tuple(keys))))
+    def records_writer(self, layout):
+        return self._hot(self._register("call", "records_writer", (tuple((c, tuple(k)) for c, k in layout),)))
 
     def bind(self, factory, args, methods):
         obj = self._register("object", factory, tuple(args))
@@ -266,7 +270,8 @@ def _serve(conn, parent_end, path, kwargs):
     done = False
     while not done:
         try:
-            batch = pickle.loads(conn.recv_bytes())
+            data = conn.recv_bytes()
+            batch = (marshal.loads if data[0] == 77 else pickle.loads)(memoryview(data)[1:])
         except (EOFError, OSError):
             break  # the run is gone: finish the file with what came
         for op, args in batch:

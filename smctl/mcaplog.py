@@ -605,22 +605,30 @@ class McapLogger:
 
         return write
 
-    def record_writer(self, channel_id: int, keys):
-        """``f(log_time_ns, values)``: the JSON object of ``dict(zip(keys, values))`` (encoded as
-        :func:`encode_json_fast` does) on one channel. Same promises as :meth:`writer_for`."""
-        w = self.writer_for(channel_id)
-        keys = tuple(keys)
+    def records_writer(self, layout):
+        """``f(log_time_ns, values)``: one JSON object per ``(channel_id, keys)`` of ``layout``, in
+        that order, all at one time; ``values`` holds the values of all their keys one after the
+        other (each object is ``dict(zip(keys, its values))``, encoded as :func:`encode_json_fast`
+        does). Same promises as :meth:`writer_for`."""
+        parts = []
+        pos = 0
+        for channel_id, keys in layout:
+            keys = tuple(keys)
+            parts.append((self.writer_for(channel_id), keys, pos, pos + len(keys)))
+            pos += len(keys)
+        parts = tuple(parts)
         dumps = _orjson_dumps
 
         def write(log_time_ns: int, values) -> None:
-            m = dict(zip(keys, values))
-            try:  # encode_json_fast, inlined
-                out = dumps(m)
-                if b"null" in out:
+            for w, keys, a, b in parts:
+                m = dict(zip(keys, values[a:b]))
+                try:  # encode_json_fast, inlined
+                    out = dumps(m)
+                    if b"null" in out:
+                        out = _encode_json(m).encode()
+                except TypeError:
                     out = _encode_json(m).encode()
-            except TypeError:
-                out = _encode_json(m).encode()
-            w(log_time_ns, out)
+                w(log_time_ns, out)
 
         return write
 

@@ -312,21 +312,25 @@ class _Axis:
         self.ch_fixed = log.channel(f"/axis{j}/fixed", "smctl.LawFixed", schemas.LAW_FIXED) if self.fw_active else None
         self.ch_float = log.channel(f"/axis{j}/float", "smctl.LawFloat", schemas.LAW_FLOAT)
         self.log = log
-        self._w_plant = log.record_writer(self.ch_plant, PLANT_KEYS)
-        self._w_fixed = log.record_writer(self.ch_fixed, FIXED_KEYS) if self.fw_active else None
-        self._w_float = log.record_writer(self.ch_float, FLOAT_KEYS)
+        self._w_tick = log.records_writer(
+            ((self.ch_plant, PLANT_KEYS),) + (((self.ch_fixed, FIXED_KEYS),) if self.fw_active else ())
+            + ((self.ch_float, FLOAT_KEYS),))
 
     def log_tick(self, t_ns, t, x1, x2, u_prev, load_current, xr, sigma_true, iref_fixed, u_float):
         """Log this tick's plant, fixed-law and float-law messages (the values of their keys)."""
         drive = self.drive
         flaw = self.flaw
         err = drive.err * POS_LSB
-        self._w_plant(t_ns, (t, x1, x2, u_prev, load_current, xr, sigma_true))
+        e_float = (xr - x1) if self.exact else err
         if self.fw_active:
             law = drive.law
-            self._w_fixed(t_ns, (t, err, law.sigma * self.sig_lsb, iref_fixed, bool(law.clipped), drive.err,
-                                 law.sigma, drive.iref, drive.enc, drive.adc))
-        self._w_float(t_ns, (t, (xr - x1) if self.exact else err, flaw.sigma, u_float, flaw.saturated))
+            self._w_tick(t_ns, (t, x1, x2, u_prev, load_current, xr, sigma_true,
+                                t, err, law.sigma * self.sig_lsb, iref_fixed, bool(law.clipped), drive.err,
+                                law.sigma, drive.iref, drive.enc, drive.adc,
+                                t, e_float, flaw.sigma, u_float, flaw.saturated))
+        else:
+            self._w_tick(t_ns, (t, x1, x2, u_prev, load_current, xr, sigma_true,
+                                t, e_float, flaw.sigma, u_float, flaw.saturated))
 
 
 def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None, writer: str = "auto") -> RunResult:

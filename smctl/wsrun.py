@@ -195,12 +195,12 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     log.metadata("smctl.run", meta)
     io.event(0, 2, f"configured the work-space controller (node {node_id}); experiment starts at {t0} ns")
 
-    ch = []  # per direction: writers of the plant, fixed and float topics (values of their keys)
-    for i in range(2):
-        ch.append(tuple(log.record_writer(log.channel(topic, name, schema), keys) for topic, name, schema, keys in (
-            (f"/axis{i}/plant", "smctl.PlantState", schemas.PLANT, WS_PLANT_KEYS),
-            (f"/axis{i}/fixed", "smctl.LawFixed", schemas.LAW_FIXED, WS_FIXED_KEYS),
-            (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT, WS_FLOAT_KEYS))))
+    # each logged tick: per direction, the plant, fixed and float messages (values of their keys)
+    log_tick = log.records_writer([(log.channel(topic, name, schema), keys) for i in range(2)
+                                   for topic, name, schema, keys in (
+        (f"/axis{i}/plant", "smctl.PlantState", schemas.PLANT, WS_PLANT_KEYS),
+        (f"/axis{i}/fixed", "smctl.LawFixed", schemas.LAW_FIXED, WS_FIXED_KEYS),
+        (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT, WS_FLOAT_KEYS))])
     T_ns, host_ns, n = res.T_ns, res.host_ns, res.n_ticks
     T = T_ns / 1e9
     decim = spec.log.decimation
@@ -243,15 +243,16 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
             if k % decim == 0:
                 pos, vel = (xt, yt), (vx, vy)
                 xf = fk(l1, l2, qs[0], qs[1])
+                vals = []
                 for i in (0, 1):
-                    chp, chf, chl = ch[i]
-                    chp(t_ns, (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0))
-                    chf(t_ns, (t, node.e[i] * WS_IN_LSB,
-                               node.sp[i] * WS_IN_LSB if not node.branch[i] else node.sf[i] * F_LSB,
-                               u_fixed[i], bool(node.clipped2[i]), node.branch[i], fm[i], node.e[i], node.sp[i],
-                               node.iref2[i], node.force[i], node.enc2[i], node.adc2[i], node.x[i] * WS_IN_LSB))
-                    chl(t_ns, (t, xref[i] - xf[i], flaw.sigma[i], u_float[i], flaw.saturated[i],
-                               1 if flaw.branch[i] == "force" else 0, fm[i], xf[i]))
+                    vals += (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0,
+                             t, node.e[i] * WS_IN_LSB,
+                             node.sp[i] * WS_IN_LSB if not node.branch[i] else node.sf[i] * F_LSB,
+                             u_fixed[i], bool(node.clipped2[i]), node.branch[i], fm[i], node.e[i], node.sp[i],
+                             node.iref2[i], node.force[i], node.enc2[i], node.adc2[i], node.x[i] * WS_IN_LSB,
+                             t, xref[i] - xf[i], flaw.sigma[i], u_float[i], flaw.saturated[i],
+                             1 if flaw.branch[i] == "force" else 0, fm[i], xf[i])
+                log_tick(t_ns, vals)
             if k & 0x3FFF == 0:
                 prog.update(k)
                 if not all(abs(v) < 1e3 for v in q):

@@ -56,12 +56,12 @@ def test_logger_interface_and_order_are_kept(tmp_path):
         assert log.channel("/a", "s.A", SCHEMA) == ch  # the same id again
         chb = log.channel("/b", "s.A", SCHEMA)
         w = log.writer_for(ch)
-        r = log.record_writer(chb, ("v", "ok"))
+        r = log.records_writer([(chb, ("v", "ok")), (ch, ("v",))])
         p = log.pair_writer(ch, chb)
         log.attachment("a.txt", "text/plain", b"attached", 5)
         for k in range(5000):
             w(10 * k, b'{"v":%d}' % k)
-            r(10 * k + 1, (k * 0.5, k % 2 == 0))
+            r(10 * k + 1, (k * 0.5, k % 2 == 0, -k))
             if k % 1000 == 0:
                 log.log(chb, 10 * k + 2, {"v": float("nan")})  # the standard encoder's NaN
                 log.log_bytes(ch, 10 * k + 3, bytearray(b'{"v":-1}'))
