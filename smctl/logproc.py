@@ -75,8 +75,10 @@ def open_log(path, chunk_size=64 * 1024, writer="auto", **kwargs):
 class ProcessLog:
     """:class:`McapLogger`'s interface; the logger itself runs in a forked writer process."""
 
-    #: operations per batch handed to the writer (Fig. 4: ~10 per 1 ms tick)
-    BATCH = 2048
+    #: operations per batch handed to the writer (Fig. 4: ~5 per 1 ms tick). Smaller batches cost
+    #: more hand-overs; larger ones keep the writer busier after the run ends (Fig. 4: 2048 took
+    #: 30 ms to close against 10-17 ms at 1024 and 256-512 were slower overall)
+    BATCH = 1024
 
     def __init__(self, path, **kwargs):
         self.path = pathlib.Path(path)
