@@ -82,6 +82,7 @@ class WorkspaceNode(DriveNode):
         self._e1 = [0, 0]
         self._sp1 = [0, 0]
         self._sf1 = [0, 0]
+        self.ctrl = None  # the control block (see _apply)
 
     # ------------------------------------------------------------------ frames
     def on_can_frame(self, arbitration_id, data):
@@ -122,6 +123,14 @@ class WorkspaceNode(DriveNode):
         self.sync_count = self.node_id % self.tlm_div
         self._started = 0
         self.law.reset()
+        # the control block: the committed gains in the order tick() reads them (a DSP would copy
+        # them into its control structure on commit, not look them up by name every tick)
+        self.ctrl = (g.get("L1", 0), g.get("L2", 0), g.get("ERR_MAX", 0) << _UP, g.get("SQ", 0), g.get("KQ", 0),
+                  g.get("GQ", 0), (g.get("SC_X", 0), g.get("SC_Y", 0)), (g.get("K1_X", 0), g.get("K1_Y", 0)),
+                  (g.get("G1_X", 0), g.get("G1_Y", 0)), (g.get("G0_X", 0), g.get("G0_Y", 0)), g.get("K0", 0),
+                  g.get("SF", 0), (g.get("FI_X", 0), g.get("FI_Y", 0)), g.get("DET_MIN", 0), g.get("BQ", 0),
+                  g.get("I_MAX", 0), g.get("BASE", 0) == BASE_PREVIOUS,
+                  g.get("B00", 0), g.get("B01", 0), g.get("B10", 0), g.get("B11", 0))
 
     def _on_sync(self):
         if self.pending_ws is not None:
@@ -157,8 +166,9 @@ class WorkspaceNode(DriveNode):
         i_meas = [(adc[0] - self.adc_offset) * self.adc_gain, (adc[1] - self.adc_offset) * self.adc_gain]
         self.i_meas2 = i_meas
         self.tick_count = wrap_ubits(self.tick_count + 1, 32)
+        k = self.ctrl
+        L1, L2 = (0, 0) if k is None else (k[0], k[1])
         # forward kinematics (Q32 m) and Jacobian (Q24 m/rad); lengths are Q24 m
-        L1, L2 = g.get("L1", 0), g.get("L2", 0)
         c1, s1 = cos_q30(q1), sin_q30(q1)
         c12, s12 = cos_q30(q1 + q2), sin_q30(q1 + q2)
         a1, b1 = L1 * c1, L1 * s1  # Q54
@@ -171,41 +181,45 @@ class WorkspaceNode(DriveNode):
             hal.write_current_ref_j(1, 0)
             self._heartbeat_tick()
             return
+        (_, _, err_max, sq, kq, gq, sc, k1, g1, g0, k0, sfq, fi, dmin, bq, i_max, base_prev,
+         B00, B01, B10, B11) = k
         j11 = -shr_round(b1 + b2, 30)
         j12 = -shr_round(b2, 30)
         j21 = shr_round(a1 + a2, 30)
         j22 = shr_round(a2, 30)
-        err_max = g["ERR_MAX"] << _UP
-        ref = (self.ref[0] << _UP, self.ref[1] << _UP)
-        e = [sat(ref[0] - x[0], -err_max, err_max), sat(ref[1] - x[1], -err_max, err_max)]
-        fs = [-self.walls[0] * force[0], -self.walls[1] * force[1]]  # force pushing out of each wall
-        sf = [self.f_ref[0] - fs[0], self.f_ref[1] - fs[1]]
+        ref = self.ref
+        x0 = (ref[0] << _UP) - x[0]
+        x1 = (ref[1] << _UP) - x[1]
+        e = [sat(x0, -err_max, err_max), sat(x1, -err_max, err_max)]
+        walls = self.walls
+        modes = self.modes
+        f_ref = self.f_ref
+        fs = [-walls[0] * force[0], -walls[1] * force[1]]  # force pushing out of each wall
+        sf = [f_ref[0] - fs[0], f_ref[1] - fs[1]]
         if not self._started:
             self._e1 = list(e)
-            self._sp1 = [shr_round(g["SC_X"] * e[0], g["SQ"]), shr_round(g["SC_Y"] * e[1], g["SQ"])]
+            self._sp1 = [shr_round(sc[0] * e[0], sq), shr_round(sc[1] * e[1], sq)]
             self._sf1 = list(sf)
             self._started = 1
-        sq, kq, gq = g["SQ"], g["KQ"], g["GQ"]
-        sc = (g["SC_X"], g["SC_Y"])
-        k1 = (g["K1_X"], g["K1_Y"])
-        g1 = (g["G1_X"], g["G1_Y"])
-        g0 = (g["G0_X"], g["G0_Y"])
-        k0, sfq = g["K0"], g["SF"]
+        e1, sp1, sf1 = self._e1, self._sp1, self._sf1
         da = [0, 0]
         sp = [0, 0]
         branch = [0, 0]
-        fi = (g["FI_X"], g["FI_Y"])
         for i in (0, 1):
+            ei = e[i]
+            mode = modes[i]
             # impedance: sigma = (D/K) e + de/dt + F/K with the world force on the tip (first-order target)
-            f_term = fi[i] * force[i] if self.modes[i] == WS_IMPEDANCE else 0
-            sp[i] = shr_round(sc[i] * e[i] + sfq * (e[i] - self._e1[i]) + f_term, sq)
-            dap = sat(shr_round(k1[i] * sp[i] - k0 * self._sp1[i], kq), INT32_MIN, INT32_MAX)
-            w = self.walls[i]
-            daf = sat(w * shr_round(g1[i] * sf[i] - g0[i] * self._sf1[i], gq), INT32_MIN, INT32_MAX) if w else 0
-            mode = self.modes[i]
-            if mode == WS_FORCE and w:
+            f_term = fi[i] * force[i] if mode == WS_IMPEDANCE else 0
+            sp[i] = spi = shr_round(sc[i] * ei + sfq * (ei - e1[i]) + f_term, sq)
+            dap = sat(shr_round(k1[i] * spi - k0 * sp1[i], kq), INT32_MIN, INT32_MAX)
+            w = walls[i]
+            if not w:
+                da[i] = dap
+                continue
+            daf = sat(w * shr_round(g1[i] * sf[i] - g0[i] * sf1[i], gq), INT32_MIN, INT32_MAX)
+            if mode == WS_FORCE:
                 da[i], branch[i] = daf, 1
-            elif mode == WS_COMPLIANCE and w:
+            elif mode == WS_COMPLIANCE:
                 # the larger increment in the coordinate pointing out of the wall (-w)
                 if -w * dap >= -w * daf:
                     da[i] = dap
@@ -218,32 +232,30 @@ class WorkspaceNode(DriveNode):
         self._sf1 = sf
         self.e, self.sp, self.sf, self.da, self.branch = e, sp, sf, da, branch
         det = shr_round(j11 * j22 - j12 * j21, 24)
-        dmin = g["DET_MIN"]
         if -dmin < det < dmin:
             det = dmin if det >= 0 else -dmin
-        dq0 = div_round(j22 * da[0] - j12 * da[1], det)
-        dq1 = div_round(-j21 * da[0] + j11 * da[1], det)
-        bq = g["BQ"]
-        i_max = g["I_MAX"]
-        base = self.iref2 if g["BASE"] == BASE_PREVIOUS else i_meas
-        out = [0, 0]
+        da0, da1 = da
+        dq0 = div_round(j22 * da0 - j12 * da1, det)
+        dq1 = div_round(-j21 * da0 + j11 * da1, det)
+        base = self.iref2 if base_prev else i_meas
+        u0 = base[0] + shr_round(B00 * dq0 + B01 * dq1, bq)
+        u1 = base[1] + shr_round(B10 * dq0 + B11 * dq1, bq)
         clipped = [0, 0]
-        di = (shr_round(g["B00"] * dq0 + g["B01"] * dq1, bq), shr_round(g["B10"] * dq0 + g["B11"] * dq1, bq))
-        for r in (0, 1):
-            u = base[r] + di[r]
-            if u > i_max or u < -i_max:
-                clipped[r] = 1
-                u = sat(u, -i_max, i_max)
-            out[r] = u
-        self.iref2 = out
+        if u0 > i_max or u0 < -i_max:
+            clipped[0] = 1
+            u0 = sat(u0, -i_max, i_max)
+        if u1 > i_max or u1 < -i_max:
+            clipped[1] = 1
+            u1 = sat(u1, -i_max, i_max)
+        self.iref2 = [u0, u1]
         self.clipped2 = clipped
         if clipped[0] or clipped[1]:
             self.status |= ST_SATURATED
             self.sat_count = wrap_ubits(self.sat_count + 1, 16)
         else:
             self.status &= ~ST_SATURATED
-        hal.write_current_ref_j(0, out[0])
-        hal.write_current_ref_j(1, out[1])
+        hal.write_current_ref_j(0, u0)
+        hal.write_current_ref_j(1, u1)
         self._heartbeat_tick()
 
     def _heartbeat_tick(self):

@@ -147,6 +147,9 @@ class ArmPlant:
         self.mass_changes = sorted(mass_changes)  # (time, link, mass)
         self.force = [0.0, 0.0]
         self._wall_terms = None  # _advance2's view of the walls (they do not change during a run)
+        # the tip's position and velocity (m, m/s) at the current state, kept by advance()
+        self.tip = tuple(model.tip(self.q)) if hasattr(model, "tip") else None
+        self.tip_velocity = tuple(model.tip_velocity(self.q, self.qd)) if hasattr(model, "tip_velocity") else None
 
     def load_current(self, t):
         return 0.0
@@ -193,6 +196,9 @@ class ArmPlant:
             qd = [qd[j] + h / 6.0 * (a1[j] + 2 * a2[j] + 2 * a3[j] + a4[j]) for j in range(N)]
         self.q, self.qd = q, qd
         self.force = list(self.contact_force(t + dt, q, qd))
+        if self.tip is not None:
+            self.tip = tuple(self.model.tip(q))
+            self.tip_velocity = tuple(self.model.tip_velocity(q, qd))
 
     def _advance2(self, t, h, n, tau1, tau2):
         """RK4 of the two-link closed form with the walls, fused into one function of scalars.
@@ -217,17 +223,14 @@ class ArmPlant:
                                               w.position if w.steps else None) for w in self.walls)
         cos, sin = math.cos, math.sin
 
-        def accel(ts, q1, q2, v1, v2):
-            c1, s1 = cos(q1), sin(q1)
-            c12, s12 = cos(q1 + q2), sin(q1 + q2)
-            c2, s2 = cos(q2), sin(q2)
+        def wall_forces(ts, x, y, vx, vy):
+            """Wall.force of every wall at the tip (x, y) moving at (vx, vy), summed per direction."""
             fx = fy = 0.0
             for axis, side, H, kd, rate, z0, position in walls:
-                w12 = v1 + v2
                 if axis:
-                    z, zd = l1 * s1 + l2 * s12, l1 * c1 * v1 + l2 * c12 * w12
+                    z, zd = y, vy
                 else:
-                    z, zd = l1 * c1 + l2 * c12, -l1 * s1 * v1 - l2 * s12 * w12
+                    z, zd = x, vx
                 dz = side * (z - (z0 + rate * ts if position is None else position(ts)))  # penetration
                 if dz > 0.0:
                     f = 1.0 + kd * (side * (zd - rate))
@@ -236,6 +239,18 @@ class ArmPlant:
                             fy += -side * H * f * dz**1.5
                         else:
                             fx += -side * H * f * dz**1.5
+            return fx, fy
+
+        def accel(ts, q1, q2, v1, v2):
+            c1, s1 = cos(q1), sin(q1)
+            c12, s12 = cos(q1 + q2), sin(q1 + q2)
+            c2, s2 = cos(q2), sin(q2)
+            if walls:  # the tip (Arm2.tip, Arm2.tip_velocity) and the walls' forces on it
+                w12 = v1 + v2
+                fx, fy = wall_forces(ts, l1 * c1 + l2 * c12, l1 * s1 + l2 * s12,
+                                     -l1 * s1 * v1 - l2 * s12 * w12, l1 * c1 * v1 + l2 * c12 * w12)
+            else:
+                fx = fy = 0.0
             M12 = D + B * c2
             M11 = A + 2.0 * B * c2
             hc = B * s2
@@ -264,7 +279,13 @@ class ArmPlant:
             v2 += h6 * (a12 + 2 * a22 + 2 * a32 + a42)
         self.q = [q1, q2]
         self.qd = [v1, v2]
-        self.force = list(self.contact_force(t + n * h, self.q, self.qd))
+        # the tip and the contact force at the new state (as contact_force computes them)
+        c1, s1 = cos(q1), sin(q1)
+        c12, s12 = cos(q1 + q2), sin(q1 + q2)
+        w12 = v1 + v2
+        self.tip = x, y = (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)
+        self.tip_velocity = vx, vy = (-l1 * s1 * v1 - l2 * s12 * w12, l1 * c1 * v1 + l2 * c12 * w12)
+        self.force = list(wall_forces(t + n * h, x, y, vx, vy)) if walls else [0.0, 0.0]
 
 
 def make_plant(spec):

@@ -222,8 +222,8 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
                 me = mass_events.pop(0)
                 io.event(t_ns, 2, f"link {me.link} mass -> {me.mass} kg")
             q, qd = plant.q, plant.qd
-            xt, yt = plant.model.tip(q)
-            vx, vy = plant.model.tip_velocity(q, qd)
+            xt, yt = plant.tip
+            vx, vy = plant.tip_velocity
             cur = list(plant.cur)
             f_true = list(plant.force)
             node.tick()
