@@ -46,10 +46,12 @@ class FrameLog:
     _ROUTES_MAX = 16384
 
     def _route(self, can_id, sender, n):
-        """(template of /can/frames, body function or None, writer) for frames of this id, sender and
-        length: the writer is the pair writer of /can/frames and the decoded channel when the id has
-        one; ``body(data)`` gives the decoded message's dict, or None for a frame the DBC cannot
-        decode. False if such frames are unusual (logged from dicts)."""
+        """(template of /can/frames, body function or None, writer, memo) for frames of this id,
+        sender and length: the writer is the pair writer of /can/frames and the decoded channel when
+        the id has one; ``body(data)`` gives the decoded message's dict, or None for a frame the DBC
+        cannot decode; the memo holds the last payload and its two encoded parts (Fig. 4: 45 % of
+        the frames repeat their route's last payload: SYNC, a held setpoint, a steady force). False
+        if such frames are unusual (logged from dicts)."""
         if sender.__class__ is not str or can_id.__class__ is not int or not 0 <= can_id < 1 << 29 or n > 8:
             route = False
         else:
@@ -60,7 +62,7 @@ class FrameLog:
             dec = self.dec
             m = dec.db.get_message_by_frame_id(can_id) if dec is not None and dec.message_name(can_id) else None
             if m is None:
-                route = (tpl, None, self._w_frames)
+                route = (tpl, None, self._w_frames, [None, None, None])
             elif any(sig.name in ("timestamp", "id") for sig in m.signals):
                 route = False  # a signal shadowing a fixed field: the dict update decides
             else:
@@ -76,7 +78,7 @@ class FrameLog:
                 w_pair = self._w_pairs.get(can_id)
                 if w_pair is None:
                     w_pair = self._w_pairs[can_id] = self.log.pair_writer(self.ch_frames, self.ch_decoded[can_id])
-                route = (tpl, body, w_pair)
+                route = (tpl, body, w_pair, [None, None, None])
         if len(self._routes) >= self._ROUTES_MAX:  # only a stream of ever new ids or senders gets here
             self._routes.clear()
         self._routes[(can_id, sender, n)] = route
@@ -89,17 +91,20 @@ class FrameLog:
         if route is None:
             route = self._route(can_id, sender, n)
         if route and data.__class__ is bytes and t.__class__ is int and 0 <= t < 1 << 64:
-            tpl, body_of, w = route
+            tpl, body_of, w, memo = route
+            if data == memo[0]:
+                data_json, tail = memo[1], memo[2]
+            else:
+                data_json = self._DATA_JSON[n] % tuple(data)
+                body = None if body_of is None else body_of(data)
+                tail = None if body is None else encode_json_fast(body)[1:]  # the decoded signals
+                memo[0], memo[1], memo[2] = data, data_json, tail
             sec, nsec = divmod(t, 1_000_000_000)
-            frame = tpl % (sec, nsec, self._DATA_JSON[n] % tuple(data), bits, wait_ns)
-            if body_of is None:
-                w(t, frame)
-                return
-            body = body_of(data)
-            if body is None:
+            frame = tpl % (sec, nsec, data_json, bits, wait_ns)
+            if tail is None:  # no decoded message: not in the DBC, or not decodable
                 self._w_frames(t, frame)
             else:
-                w(t, frame, b'{"timestamp":{"sec":%d,"nsec":%d},%b' % (sec, nsec, encode_json_fast(body)[1:]))
+                w(t, frame, b'{"timestamp":{"sec":%d,"nsec":%d},%b' % (sec, nsec, tail))
         else:
             self.dicts(t, can_id, False, False, False, n, data, sender, bits, wait_ns)
 

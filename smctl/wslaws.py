@@ -66,50 +66,70 @@ class FloatWorkspace2:
         self.sigma = [0.0, 0.0]
         self.branch = ["position", "position"]
         self.saturated = [False, False]
+        self.x = (0.0, 0.0)  # the tip position of the last step
 
     def step(self, q, i_meas, f_meas, x_ref, v_ref=(0.0, 0.0)):
-        """q (rad), measured currents (A), contact force on the tip (N, world x/y), reference (m)."""
+        """q (rad), measured currents (A), contact force on the tip (N, world x/y), reference (m).
+
+        Also keeps the tip position it computed from ``q`` in ``self.x``.
+        """
         T = self.T
-        x = fk(self.l1, self.l2, q[0], q[1])
+        l1, l2 = self.l1, self.l2
+        q1, q2 = q[0], q[1]
+        s1, c1 = math.sin(q1), math.cos(q1)
+        s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
+        self.x = x = (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)  # fk(l1, l2, q1, q2)
         e = [x_ref[0] - x[0], x_ref[1] - x[1]]
         if self.e1 is None:
             self.e1 = e[:]
             self.sp1 = [self.C[i] * e[i] for i in range(2)]
             self.sf1 = [self._sigma_f(i, f_meas) for i in range(2)]
+        e1, sp1, sf1 = self.e1, self.sp1, self.sf1
+        C, d, d_force, h1 = self.C, self.d, self.d_force, self.h1
+        walls, modes, f_ref = self.walls, self.modes, self.f_ref
+        branch, sigma = self.branch, self.sigma
         da = [0.0, 0.0]
-        for i in range(2):
-            sp = self.C[i] * e[i] + (e[i] - self.e1[i]) / T
-            if self.modes[i] == "impedance":
+        for i in (0, 1):
+            ei = e[i]
+            sp = C[i] * ei + (ei - e1[i]) / T
+            mode = modes[i]
+            if mode == "impedance":
                 sp += f_meas[i] / self.damping[i]
-            dap = ((1.0 + T * self.d[i]) * sp - self.sp1[i]) / T
-            self.sp1[i] = sp
-            sf = self._sigma_f(i, f_meas)
-            s = self.walls[i]
-            daf = s * ((1.0 + T * self.d_force[i]) * sf - self.sf1[i]) / (T * self.h1[i]) if s else 0.0
-            self.sf1[i] = sf
-            mode = self.modes[i]
+            dap = ((1.0 + T * d[i]) * sp - sp1[i]) / T
+            sp1[i] = sp
+            s = walls[i]
+            if s:
+                sf = f_ref[i] - (-s * f_meas[i])  # _sigma_f: the force pushing the tip out of the wall
+                daf = s * ((1.0 + T * d_force[i]) * sf - sf1[i]) / (T * h1[i])
+            else:
+                sf = daf = 0.0
+            sf1[i] = sf
             if mode == "force" and s:
-                da[i], self.branch[i], self.sigma[i] = daf, "force", sf
+                da[i], branch[i], sigma[i] = daf, "force", sf
             elif mode == "compliance" and s:
                 # max in the coordinate pointing out of the wall (-s): world min for s = +1
                 if -s * dap >= -s * daf:
-                    da[i], self.branch[i], self.sigma[i] = dap, "position", sp
+                    da[i], branch[i], sigma[i] = dap, "position", sp
                 else:
-                    da[i], self.branch[i], self.sigma[i] = daf, "force", sf
+                    da[i], branch[i], sigma[i] = daf, "force", sf
             else:
-                da[i], self.branch[i], self.sigma[i] = dap, "position", sp
+                da[i], branch[i], sigma[i] = dap, "position", sp
         self.e1 = e
-        J = jacobian(self.l1, self.l2, q[0], q[1])
-        det = J[0][0] * J[1][1] - J[0][1] * J[1][0]
-        dq = ((J[1][1] * da[0] - J[0][1] * da[1]) / det, (-J[1][0] * da[0] + J[0][0] * da[1]) / det)
+        # jacobian(l1, l2, q1, q2)
+        j00, j01 = -l1 * s1 - l2 * s12, -l2 * s12
+        j10, j11 = l1 * c1 + l2 * c12, l2 * c12
+        det = j00 * j11 - j01 * j10
+        dq0 = (j11 * da[0] - j01 * da[1]) / det
+        dq1 = (-j10 * da[0] + j00 * da[1]) / det
         base = i_meas if self.base_measured else self.u
+        B = self.B
+        limit = self.limit
+        saturated = self.saturated
         out = []
-        for r in range(2):
-            u = base[r] + self.B[r][0] * dq[0] + self.B[r][1] * dq[1]
-            sat = u > self.limit or u < -self.limit
-            u = max(-self.limit, min(self.limit, u))
-            self.saturated[r] = sat
-            out.append(u)
+        for r in (0, 1):
+            u = base[r] + B[r][0] * dq0 + B[r][1] * dq1
+            saturated[r] = u > limit or u < -limit
+            out.append(max(-limit, min(limit, u)))
         self.u = out
         return out
 

@@ -24,7 +24,7 @@ from .derived import nominal_force, nominal_mass_matrix, ws_manifold_slopes
 from .plants import make_plant
 from .runner import EventPump, RunResult, _Progress, make_reference
 from .wsmetrics import compute_ws
-from .wslaws import FloatWorkspace2, fk
+from .wslaws import FloatWorkspace2
 
 POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
 IREF_LSB = 2.0**-IREF_Q
@@ -212,6 +212,8 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     prog = _Progress(n, progress if progress is not None else (sys.stderr.isatty() and n >= 200_000))
     status, stop_k, message = "ok", n, ""
     mass_events = list(spec.plant.mass_changes)
+    adc_offset = hal.adc_offset
+    modes_seen = f_ref_seen = None
     try:
         for k in range(n):
             t_ns = t0 + k * T_ns
@@ -221,19 +223,24 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
             while mass_events and mass_events[0].time <= t + 1e-12:
                 me = mass_events.pop(0)
                 io.event(t_ns, 2, f"link {me.link} mass -> {me.mass} kg")
-            q, qd = plant.q, plant.qd
+            q = plant.q
             xt, yt = plant.tip
             vx, vy = plant.tip_velocity
-            cur = list(plant.cur)
-            f_true = list(plant.force)
+            cur = plant.cur  # (the plant replaces these lists, it does not change them)
+            f_true = plant.force
             node.tick()
             # float shadow on the node's samples
-            qs = [node.enc2[0] * enc_lsb, node.enc2[1] * enc_lsb]
-            ims = [(node.adc2[j] - hal.adc_offset) * adc_lsb for j in (0, 1)]
-            fm = [node.force[0] * F_LSB, node.force[1] * F_LSB]
+            enc2, adc2, force2 = node.enc2, node.adc2, node.force
+            qs = (enc2[0] * enc_lsb, enc2[1] * enc_lsb)
+            ims = ((adc2[0] - adc_offset) * adc_lsb, (adc2[1] - adc_offset) * adc_lsb)
+            fm = (force2[0] * F_LSB, force2[1] * F_LSB)
             xref = (node.ref[0] * WS_LSB, node.ref[1] * WS_LSB)
-            flaw.modes = [MODE_NAMES[m] for m in node.modes]  # the shadow follows the modes the node latched
-            flaw.f_ref = [node.f_ref[0] * F_LSB, node.f_ref[1] * F_LSB]
+            if node.modes != modes_seen:  # the shadow follows the modes and forces the node latched
+                modes_seen = list(node.modes)
+                flaw.modes = [MODE_NAMES[m] for m in modes_seen]
+            if node.f_ref != f_ref_seen:
+                f_ref_seen = list(node.f_ref)
+                flaw.f_ref = [f_ref_seen[0] * F_LSB, f_ref_seen[1] * F_LSB]
             u_float = flaw.step(qs, ims, fm, xref)
             u_fixed = [node.iref2[0] * IREF_LSB, node.iref2[1] * IREF_LSB]
             us = u_fixed if runs_fixed else u_float
@@ -242,7 +249,7 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
                  u_fixed[0], u_fixed[1], u_float[0], u_float[1]))
             if k % decim == 0:
                 pos, vel = (xt, yt), (vx, vy)
-                xf = fk(l1, l2, qs[0], qs[1])
+                xf = flaw.x  # fk(l1, l2, *qs), as the shadow computed it
                 vals = []
                 for i in (0, 1):
                     vals += (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0,

@@ -94,6 +94,7 @@ def test_frame_logging_fast_path_equals_the_dict_path(tmp_path):
             for _ in range(3):
                 frames.append((m.frame_id, bytes(rnd.randrange(256) for _ in range(n)), rnd.choice(["host", "drive"])))
     frames += [(0x7FF, b"\x01\x02", "host"), (0x080, b"", "host"), (0x7FF, b"", "drive")]
+    frames += [fr for fr in frames[:20] + frames[-3:] for _ in range(2)]  # repeated payloads (FrameLog's memo)
     logs = {}
     for path in ("inline", "process", "dicts"):
         if path == "dicts":
