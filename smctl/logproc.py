@@ -263,7 +263,7 @@ def _serve(conn, parent_end, path, kwargs):
             pass
     log = None
     error = None
-    handlers = {}
+    handlers = [None] * _FIRST_HANDLER  # by operation number (a bound object's number: None)
     objects = {}
     try:
         log = McapLogger(path, **kwargs)
@@ -277,6 +277,14 @@ def _serve(conn, parent_end, path, kwargs):
         except (EOFError, OSError):
             break  # the run is gone: finish the file with what came
         for op, args in batch:
+            if op >= _FIRST_HANDLER:  # the common case: a registered operation
+                if error is None:
+                    try:
+                        handlers[op](*args)
+                    except Exception as e:  # noqa: BLE001
+                        error = e
+                        _reply(conn, "error", e)
+                continue  # (after a failure: drained, not applied)
             if op == _CLOSE:
                 done = True
                 break
@@ -291,20 +299,18 @@ def _serve(conn, parent_end, path, kwargs):
                     _reply(conn, "raise", e)
                 continue
             if error is not None:
-                continue  # after a failure: drained, not applied
-            try:
-                if op == _REG:
-                    num, kind, name, a = args
-                    if kind == "call":
-                        handlers[num] = getattr(log, name)(*a)
-                    elif kind == "method":
-                        handlers[num] = getattr(log, name)
-                    elif kind == "object":
-                        objects[num] = name(log, *a)
-                    else:
-                        handlers[num] = getattr(objects[a], name)
+                continue
+            try:  # _REG
+                num, kind, name, a = args
+                handlers.append(None)  # numbers come in order: this is handlers[num]
+                if kind == "call":
+                    handlers[num] = getattr(log, name)(*a)
+                elif kind == "method":
+                    handlers[num] = getattr(log, name)
+                elif kind == "object":
+                    objects[num] = name(log, *a)
                 else:
-                    handlers[op](*args)
+                    handlers[num] = getattr(objects[a], name)
             except Exception as e:  # noqa: BLE001
                 error = e
                 _reply(conn, "error", e)

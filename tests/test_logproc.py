@@ -49,6 +49,16 @@ def test_open_log_picks_the_writer(tmp_path):
         open_log(tmp_path / "c.mcap", writer="thread")
 
 
+def test_auto_keeps_the_log_inline_on_one_cpu(tmp_path, monkeypatch):
+    from smctl import logproc
+
+    monkeypatch.setattr(logproc.os, "sched_getaffinity", lambda pid: {0})
+    assert not can_fork_writer()
+    log = open_log(tmp_path / "a.mcap")
+    assert isinstance(log, McapLogger)
+    log.close()
+
+
 def test_logger_interface_and_order_are_kept(tmp_path):
     """Every call of McapLogger's interface, interleaved, gives the file McapLogger gives."""
     def write(log):
