@@ -168,14 +168,17 @@ class RunIO:
         except BaseException:
             log.close()
             raise
-        self.stats = {"frames": 0}
         self.bus = TimedBus(spec.can.bitrate, ["host", "drive"], interface=spec.can.interface,
                             channel=spec.can.channel, on_frame=self.on_frame)
+
+    @property
+    def frames(self):
+        """Frames completed on the bus so far (each one logged)."""
+        return self.bus.frames
 
     def on_frame(self, f, msg):
         """Log a completed frame: as one of TimedBus's own messages (a standard data frame, flags
         False, as it built it, with the frame's id and length) from its values; else from ``msg``."""
-        self.stats["frames"] += 1
         data = f.data
         if msg.__class__ is self._Message and msg.arbitration_id == f.can_id and msg.dlc == len(data):
             self._standard(f.end_ns, f.can_id, f.sender, data, f.bits, f.start_ns - f.ready_ns)
@@ -356,7 +359,7 @@ def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
     ss = spec.sensors
     rng = random.Random(spec.seed)
     plant = make_plant(spec)
-    log, bus, event, stats = io.log, io.bus, io.event, io.stats
+    log, bus, event = io.log, io.bus, io.event
     axes = [_Axis(j, ax_spec, res.axes[j], plant, ss, spec, rng, bus, log, res.axes[j].gain_nominal)
             for j, ax_spec in enumerate(spec.axes)]
     host = Host(bus, [(res.axes[j].node_id, res.axes[j].compiled.values, make_reference(ax.reference))
@@ -400,7 +403,7 @@ def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
     decim = spec.log.decimation
     runs_fixed = res.runs_on == "fixed"
     bus_busy0 = bus.busy_ns
-    frames0 = stats["frames"]
+    frames0 = io.frames
     prog = _Progress(n, progress if progress is not None else (sys.stderr.isatty() and n >= 200_000))
     status = "ok"
     stop_k = n
@@ -564,8 +567,8 @@ def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
             per_axis.append({})
     m = dict(per_axis[0])
     span = max(1, stop_k * T_ns)
-    m["frames"] = stats["frames"]
-    m["frames_during_run"] = stats["frames"] - frames0
+    m["frames"] = io.frames
+    m["frames_during_run"] = io.frames - frames0
     m["bus_load_percent"] = 100.0 * (bus.busy_ns - bus_busy0) / span
     m["heartbeats_received"] = host.heartbeats
     m["drive_rx_bad"] = sum(a.drive.rx_bad for a in axes)

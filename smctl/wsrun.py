@@ -206,7 +206,7 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     decim = spec.log.decimation
     pump = EventPump(bus, host, t0, phase_ns, host_ns, set_now)
     runs_fixed = res.runs_on == "fixed"
-    busy0, frames0 = bus.busy_ns, io.stats["frames"]
+    busy0, frames0 = bus.busy_ns, io.frames
     rows = []  # per tick, the values of REC_KEYS (columns after the loop)
     row = rows.append
     prog = _Progress(n, progress if progress is not None else (sys.stderr.isatty() and n >= 200_000))
@@ -280,8 +280,8 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     rec = {key: list(col) for key, col in zip(REC_KEYS, zip(*rows))} if rows else {}
     m = compute_ws(rec, spec) if rows else {}
     span = max(1, stop_k * T_ns)
-    m["frames"] = io.stats["frames"]
-    m["frames_during_run"] = io.stats["frames"] - frames0
+    m["frames"] = io.frames
+    m["frames_during_run"] = io.frames - frames0
     m["bus_load_percent"] = 100.0 * (bus.busy_ns - busy0) / span
     m["heartbeats_received"] = host.heartbeats
     m["drive_rx_bad"] = node.rx_bad
