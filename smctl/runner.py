@@ -559,10 +559,13 @@ def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
     per_axis = []
     for a, ax_spec in zip(axes, spec.axes):
         rec = a.rec
-        nmin = min(len(v) for v in (rec["t"], rec["x1"], rec["u"], rec["sigma"]))
+        # the columns filled every tick; a Ctrl-C between two of their appends (a signal's exception
+        # comes after any call) leaves the first ones a tick longer: all are cut to the shortest
+        filled = [key for key in rec if a.fw_active or key not in ("iref_fixed", "iref_float")]
+        nmin = min(len(rec[key]) for key in filled)
         if nmin:
-            per_axis.append(compute({k2: (v if len(v) == nmin else v[:nmin]) for k2, v in rec.items()},
-                                    spec, IREF_LSB, ax_spec))
+            per_axis.append(compute({k2: (v if len(v) == nmin or k2 not in filled else v[:nmin])
+                                     for k2, v in rec.items()}, spec, IREF_LSB, ax_spec))
         else:
             per_axis.append({})
     m = dict(per_axis[0])

@@ -225,3 +225,33 @@ def test_sigkill_of_run_and_writer_loses_at_most_the_open_chunk(tmp_path):
     assert msgs, "whole chunks before the kill must be readable"
     assert log.truncated_at is not None and size - log.truncated_at <= 65536 + 4096
     assert {"/axis0/plant", "/axis0/fixed", "/can/frames"} <= {m[0] for m in msgs}
+
+
+@pytest.mark.parametrize("name,stop_at", [
+    ("fig1c_eq42", 6 * 400 + 6),  # 6 columns per tick (x1, x2, xr, sigma, fixed, float): before the float one
+    ("fig1c_eq42", 6 * 400 + 3),  # before xr
+    ("fig3_step_coupled", 24 * 400 + 8),  # 3 axes of 8 columns (t ... iref_float): before the first float one
+])
+def test_ctrl_c_between_two_columns_of_a_tick_still_gives_metrics(tmp_path, monkeypatch, name, stop_at):
+    """A signal's exception can come after any call, also between two appends of one tick's record:
+    the interrupted run's metrics use the complete ticks (found by the process-group Ctrl-C test)."""
+    import array as _array
+
+    from smctl import runner as _runner
+    from smctl.runcmd import prepare
+
+    calls = {"n": 0}
+
+    class Column(_array.array):
+        def append(self, v):
+            calls["n"] += 1
+            if calls["n"] == stop_at:
+                raise KeyboardInterrupt
+            super().append(v)
+
+    monkeypatch.setattr(_runner._Axis, "_array", Column)
+    spec, text, res = prepare(EXP / f"{name}.yaml")
+    result = _runner.run(res, tmp_path / "run.mcap", text, progress=False)
+    assert result.status == "interrupted"
+    assert 0 < result.metrics["ticks"] < 1000
+    assert not open_run(tmp_path / "run.mcap").truncated
