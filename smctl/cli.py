@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import os
 import pathlib
@@ -90,10 +91,11 @@ def _log_writer():
     """Where the run's log is encoded: $SMCTL_LOG_WRITER (process, inline or auto; default auto)."""
     from .logproc import WRITER_ENV, WRITERS
 
-    value = os.environ.get(WRITER_ENV, "").strip().lower() or "auto"
+    raw = os.environ.get(WRITER_ENV, "")
+    value = raw.strip().lower() or "auto"
     if value not in WRITERS:
         _fail(UserError(None, f"environment variable {WRITER_ENV}",
-                        f"expected one of {', '.join(WRITERS)} (where the log is encoded), got {value!r}"))
+                        f"expected one of {', '.join(WRITERS)} (where the log is encoded), got {raw!r}"))
     return value
 
 
@@ -104,7 +106,11 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
         plot: bool = typer.Option(False, "--plot", help="also write plot.png beside run.mcap"),
         interface: Optional[str] = typer.Option(None, help="python-can interface (overrides can.interface; default virtual)"),
         channel: Optional[str] = typer.Option(None, help="python-can channel (overrides can.channel)")):
-    """Run an experiment: CAN-connected simulated drive, fixed-point law with a float shadow, MCAP log."""
+    """Run an experiment: CAN-connected simulated drive, fixed-point law with a float shadow, MCAP log.
+
+    The log is encoded by a second process where two CPUs are there; SMCTL_LOG_WRITER=inline keeps
+    it in this one (the file is the same).
+    """
     from .runcmd import execute, exit_code, out_dir_for, prepare, print_summary
 
     if _is_sweep_file(spec):
@@ -116,14 +122,25 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
     except UserError as exc:
         _fail(exc)
     if interface:
-        s.can.interface = interface
+        from .spec import check_interface
+
+        try:
+            s.can.interface = check_interface(interface)
+        except ValueError as exc:
+            _fail(UserError(None, "--interface", str(exc)))
     if channel:
         s.can.channel = channel
+    given_dir_existed = out_dir is not None and pathlib.Path(out_dir).exists()
     run_dir = out_dir_for(out_dir, s.name)
     old = signal.getsignal(signal.SIGINT)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         summary = execute(s, text, res, run_dir, plot=plot, writer=writer)
+    except UserError as exc:  # the bus could not be opened: no run, and no run directory left
+        if not (given_dir_existed and pathlib.Path(out_dir).resolve() == pathlib.Path(run_dir).resolve()):
+            with contextlib.suppress(OSError):
+                pathlib.Path(run_dir).rmdir()  # (only if empty)
+        _fail(exc)
     finally:
         signal.signal(signal.SIGINT, old)
     print_summary(out, summary, s, run_dir)

@@ -6,36 +6,44 @@ machine with two cores :class:`ProcessLog` moves it to a forked writer process. 
 interface of :class:`~smctl.mcaplog.McapLogger` that runs use (``channel``, ``writer_for``,
 ``pair_writer``, ``records_writer``, ``bind``, ``log``, ``log_bytes``, ``metadata``, ``attachment``,
 ``close``); every call becomes an operation in a batch, and full batches go to the writer through
-a pipe (as one ``marshal`` string where the values allow, a pickle otherwise). The writer holds an ordinary ``McapLogger`` and applies the operations
-in the order they were made, so the file is byte for byte the one the run would have written
-itself (``tests/test_logproc.py`` compares them).
+a pipe. The writer holds an ordinary ``McapLogger`` and applies the operations in the order they
+were made, so the file is byte for byte the one the run would have written itself
+(``tests/test_logproc.py`` compares them).
 
-- Hot calls return at once; ``channel`` waits for the writer's answer (it returns the id, or
-  raises what ``McapLogger.channel`` raised). An error in the writer (a full disk, a bad
-  argument) is raised in the run at its next batch hand-over, or by ``close``, as the exception
-  the writer got.
-- ``close`` hands over the rest, waits for the writer to finish the file and reap it.
-- The writer ignores SIGINT, SIGTERM and SIGHUP: Ctrl-C reaches the run (which finishes its log
-  as before), and when the run dies without closing (SIGKILL), its end of the pipe closes; the
-  writer applies everything it received and finishes the file properly. What the run had not yet
-  handed over (at most one batch, :attr:`ProcessLog.BATCH` operations) is lost then. If both
-  processes are killed, the open chunk, the batch the writer was applying, and whatever the pipe
-  held are lost.
+- Hot calls (the writers, bound methods) return at once; ``channel`` waits for the writer's answer
+  (the id, or what ``McapLogger.channel`` raised). An error in the writer (a full disk, a bad
+  argument) is raised in the run at a later batch hand-over, or by ``close``, as the exception
+  the writer got; the operations after the failing one are not applied.
+- The hot calls' values must be plain (int, float, bool, str, bytes, None, and tuples of them):
+  such batches go as one ``marshal`` string, which is twice as fast as pickle; a batch holding
+  a generic call (``log``, ``metadata``, a registration) goes as a pickle, whatever its values.
+- ``close`` hands over the rest, waits for the writer to finish the file and reaps it.
+- Ctrl-C: a batch hand-over and a call waiting for its answer finish first (the signal is held
+  and delivered right after), so the pipe never carries half a batch and no answer is left for a
+  later call. The writer ignores SIGINT, SIGTERM and SIGHUP: the run finishes its log as before.
+  When the run dies without closing (SIGKILL, or an interpreter exit without ``close``), its end of
+  the pipe closes and the writer applies everything it received and finishes the file. What the
+  run had not handed over (at most one batch, :attr:`ProcessLog.BATCH` operations) is lost then.
+  If both processes are killed, the open chunk, the batch the writer was applying, and whatever
+  the pipe held are lost.
 - Full batches block the run while the writer is behind (the pipe is the buffer): memory stays
   bounded.
 
-:func:`open_log` picks this logger when a second CPU is there to run it and the caller may have
-a child process (a pool worker may not), and the in-process ``McapLogger`` otherwise.
+:func:`open_log` picks this logger when a second CPU is there to run it and the caller may fork a
+child (one thread, not a daemonic pool worker), and the in-process ``McapLogger`` otherwise.
 """
 
 from __future__ import annotations
 
+import contextlib
 import marshal
 import multiprocessing
+import multiprocessing.util
 import os
 import pathlib
 import pickle
 import signal
+import threading
 import weakref
 
 from .mcaplog import McapLogger
@@ -48,13 +56,36 @@ _FIRST_HANDLER = 3
 
 
 def can_fork_writer() -> bool:
-    """A second CPU for the writer, and a process that may fork one (not a daemonic pool worker)."""
+    """A second CPU for the writer, and a process that may fork one: not a daemonic pool worker,
+    and no other thread (a fork copies only the calling thread, with whatever locks the others held)."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover (not Linux)
         cpus = os.cpu_count() or 1
     return (cpus >= 2 and "fork" in multiprocessing.get_all_start_methods()
-            and not multiprocessing.current_process().daemon)
+            and not multiprocessing.current_process().daemon and threading.active_count() == 1)
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Hold Ctrl-C (SIGINT) for the block and deliver it right after, to its own handler.
+
+    A signal's exception can come after any call; inside a pipe write or a wait for an answer it
+    would leave half a message, or an answer for a later call. In the main thread the handler is
+    swapped for one that only notes the signal; elsewhere no handler runs (Python runs signal
+    handlers in the main thread only), so nothing needs holding.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if caught:
+            signal.raise_signal(signal.SIGINT)  # now the run's own handler (Ctrl-C: KeyboardInterrupt)
 
 
 WRITERS = ("auto", "process", "inline")
@@ -86,10 +117,15 @@ class ProcessLog:
         self._conn, child = ctx.Pipe(duplex=True)
         self._proc = ctx.Process(target=_serve, args=(child, self._conn, str(path), kwargs),
                                  name="smctl-log-writer")
-        self._proc.start()
+        with _sigint_held():  # (the writer ignores SIGINT from its start; until then the held handler)
+            self._proc.start()
         child.close()
         _OPEN.add(self)
+        # at an interpreter exit without close(): close the pipe before multiprocessing joins its
+        # children, so that the writer finishes the file and the exit does not wait for it forever
+        self._finalizer = multiprocessing.util.Finalize(self, _close_quietly, args=(self._conn,), exitpriority=10)
         self._buf = []
+        self._plain = True  # the batch holds hot calls only (marshal; see the module's docstring)
         self._ops = _FIRST_HANDLER
         self._closed = False
         self._failed = None  # the writer's error, once raised here
@@ -105,22 +141,28 @@ class ProcessLog:
     def _flush(self, poll=True):
         """Hand the batch over; raise the writer's error if it sent one."""
         if self._failed is not None:
+            self._buf.clear()
             raise self._failed
+        if self._closed:
+            self._buf.clear()
+            self._check_open()
         buf = self._buf
         if buf:
-            try:  # marshal: twice as fast as pickle for the run's plain values (ints, floats, bytes, str)
-                data = b"M" + marshal.dumps(buf)
-            except ValueError:  # a class (bind), or any other object
+            data = None
+            if self._plain:
+                try:
+                    data = b"M" + marshal.dumps(buf)
+                except ValueError:  # not plain after all
+                    pass
+            if data is None:
                 data = b"P" + pickle.dumps(buf, protocol=pickle.HIGHEST_PROTOCOL)
-            buf.clear()
-            # a signal handler raising (Ctrl-C) mid-write would leave half a message in the pipe
-            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-            try:
-                self._conn.send_bytes(data)
-            except OSError:  # BrokenPipeError and the like: the writer is gone
-                self._writer_died()
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            with _sigint_held():
+                buf.clear()
+                self._plain = True
+                try:
+                    self._conn.send_bytes(data)
+                except OSError:  # BrokenPipeError and the like: the writer is gone
+                    self._writer_died()
         if poll and self._conn.poll():  # unasked, the writer speaks only to say it failed
             self._answer()
 
@@ -129,6 +171,8 @@ class ProcessLog:
             kind, value = self._conn.recv()
         except (EOFError, OSError):
             self._writer_died()
+        except Exception as e:  # noqa: BLE001 (an answer that cannot be read back)
+            kind, value = "error", RuntimeError(f"the log writer of {self.path} sent an unreadable answer: {e}")
         if kind == "error":  # the writer failed: every later call raises it too
             self._failed = value
             raise value
@@ -145,8 +189,10 @@ class ProcessLog:
         """Hand over the batch and ``name(*args)`` on the writer's logger; its result."""
         self._check_open()
         self._buf.append((_CALL, (name, args)))
-        self._flush(poll=False)
-        return self._answer()
+        self._plain = False
+        with _sigint_held():  # the answer is read by this call, whatever comes
+            self._flush(poll=False)
+            return self._answer()
 
     def _register(self, kind, name, args=()):
         """A new operation number, and its handler in the writer: ``kind`` "call" is the result of
@@ -155,6 +201,7 @@ class ProcessLog:
         op = self._ops
         self._ops += 1
         self._buf.append((_REG, (op, kind, name, args)))
+        self._plain = False
         return op
 
     def _hot(self, op):
@@ -176,9 +223,11 @@ class ProcessLog:
             raise ValueError(f"McapLogger for {self.path} is closed")
 
     def _queued(self, name):
+        """The queued call of the logger's method ``name`` (generic values: the batch is pickled)."""
         f = self._fixed.get(name)
         if f is None:
             f = self._fixed[name] = self._hot(self._register("method", name))
+        self._plain = False
         return f
 
     # -- McapLogger's interface ---------------------------------------------------------------
@@ -222,16 +271,17 @@ class ProcessLog:
             return
         try:
             if self._failed is None:
-                self._closed = True
                 self._buf.append((_CLOSE, ()))
-                self._flush(poll=False)
-                self._answer()
+                with _sigint_held():
+                    self._flush(poll=False)
+                    self._answer()
         finally:
             self._shut()
 
     def _shut(self):
         self._closed = True
         _OPEN.discard(self)
+        self._finalizer.cancel()
         try:
             self._conn.close()
         finally:
@@ -239,6 +289,7 @@ class ProcessLog:
             if self._proc.exitcode is None:  # pragma: no cover (a writer that does not finish)
                 self._proc.kill()
                 self._proc.join()
+                raise RuntimeError(f"the log writer of {self.path} did not finish the file in 60 s; killed")
 
     @property
     def closed(self):
@@ -274,8 +325,8 @@ def _serve(conn, parent_end, path, kwargs):
         try:
             data = conn.recv_bytes()
             batch = (marshal.loads if data[0] == 77 else pickle.loads)(memoryview(data)[1:])
-        except (EOFError, OSError):
-            break  # the run is gone: finish the file with what came
+        except Exception:  # noqa: BLE001 (EOF: the run is gone; or an unreadable batch)
+            break  # finish the file with what came
         for op, args in batch:
             if op >= _FIRST_HANDLER:  # the common case: a registered operation
                 if error is None:
@@ -323,6 +374,13 @@ def _serve(conn, parent_end, path, kwargs):
     if done:
         _reply(conn, "error" if error is not None else "ok", error)
     conn.close()
+
+
+def _close_quietly(conn):
+    try:
+        conn.close()
+    except OSError:  # pragma: no cover
+        pass
 
 
 def _reply(conn, kind, value):

@@ -38,11 +38,15 @@ def execute(spec, text, res, run_dir, plot=False, progress=None, writer="auto"):
 
     ``writer``: where the log is encoded (:func:`smctl.logproc.open_log`). Returns the summary dict
     (``status``, ``metrics``, ``assertions``, ...). Raises nothing for a failed or interrupted
-    run: the summary says so.
+    run: the summary says so; UserError if the spec's CAN interface cannot be opened (then
+    nothing is written).
     """
     from . import runner
 
-    result = runner.run(res, pathlib.Path(run_dir) / "run.mcap", text, progress=progress, writer=writer)
+    try:
+        result = runner.run(res, pathlib.Path(run_dir) / "run.mcap", text, progress=progress, writer=writer)
+    except runner.BusUnavailable as exc:
+        raise UserError(res.file, "can.interface", str(exc)) from None
     assertions = evaluate_all(spec, result.metrics) if result.status == "ok" else []
     summary = write_summary(run_dir, spec, res, result, assertions)
     if plot and result.status != "failed":

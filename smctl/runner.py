@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import math
+
+import can
 import random
 import sys
 import time
@@ -151,6 +153,13 @@ class _Progress:
             self._bar.stop()
 
 
+class BusUnavailable(Exception):
+    """The python-can interface of the spec cannot be opened (nothing was run or written)."""
+
+    def __init__(self, interface, channel, exc):
+        super().__init__(f"could not open python-can interface {interface!r} (channel {channel!r}): {exc}")
+
+
 class RunIO:
     """The run's log (with the CAN topics) and the timed bus whose frames it logs.
 
@@ -161,15 +170,23 @@ class RunIO:
     from .canbus import _Message
 
     def __init__(self, spec, mcap_path, writer="auto"):
-        log = self.log = open_log(mcap_path, chunk_size=spec.log.chunk_size, writer=writer)
+        try:  # the bus first: if it cannot be opened, nothing is written
+            self.bus = TimedBus(spec.can.bitrate, ["host", "drive"], interface=spec.can.interface,
+                                channel=spec.can.channel, on_frame=self.on_frame)
+        except (can.CanError, OSError) as exc:  # (socketcan without the kernel's CAN: OSError)
+            raise BusUnavailable(spec.can.interface, spec.can.channel, exc) from exc
+        try:
+            log = self.log = open_log(mcap_path, chunk_size=spec.log.chunk_size, writer=writer)
+        except BaseException:
+            self.bus.shutdown()
+            raise
         try:
             self._standard, self._dicts, self.event = log.bind(
                 FrameLog, (bool(spec.log.decode),), ("standard", "dicts", "event"))
         except BaseException:
+            self.bus.shutdown()
             log.close()
             raise
-        self.bus = TimedBus(spec.can.bitrate, ["host", "drive"], interface=spec.can.interface,
-                            channel=spec.can.channel, on_frame=self.on_frame)
 
     @property
     def frames(self):

@@ -11,7 +11,7 @@ import pathlib
 from typing import Annotated, Literal, Optional, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .errors import UserError
 
@@ -154,6 +154,20 @@ class CanSpec(_Strict):
     heartbeat_period: float = Field(0.1, gt=0, description="s, drive heartbeat period")
     telemetry_divider: int = Field(1, ge=1, description="drives answer every Nth SYNC with Feedback and CtrlState")
 
+    @field_validator("interface")
+    @classmethod
+    def _known_interface(cls, v):
+        return check_interface(v)
+
+
+def check_interface(name):
+    """``name`` if python-can knows an interface of that name; else ValueError saying which it knows."""
+    from can.interfaces import VALID_INTERFACES
+
+    if name not in VALID_INTERFACES:
+        raise ValueError(f"expected a python-can interface ({', '.join(sorted(VALID_INTERFACES))}), got {name!r}")
+    return name
+
 
 class LogSpec(_Strict):
     decimation: int = Field(1, ge=1, description="log the axis signals every Nth control tick")
@@ -275,6 +289,8 @@ def _explain(err: dict) -> str:
     if kind == "missing":
         return "required field is missing"
     msg = err.get("msg", "invalid value")
+    if kind == "value_error":  # a validator's own message says what was expected and what came
+        return msg.removeprefix("Value error, ")
     got = err.get("input")
     if not isinstance(got, (dict, list)):
         return f"expected: {msg[0].lower() + msg[1:]}; got {got!r}"

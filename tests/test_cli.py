@@ -174,7 +174,7 @@ def test_ctrl_c_finishes_the_file_and_exits_130(tmp_path):
     assert any("interrupted" in m["message"] for _, _, m in log.messages(["/events"]))
 
 
-def _start_long_run(tmp_path, new_session=False):
+def _start_long_run(tmp_path, new_session=False, writer="process"):
     data = yaml.safe_load((EXP / "fig1a_sign_1us.yaml").read_text())
     data["duration"] = 20.0
     data.pop("assertions")
@@ -182,7 +182,7 @@ def _start_long_run(tmp_path, new_session=False):
     spec = tmp_path / "long.yaml"
     spec.write_text(yaml.safe_dump(data))
     out = tmp_path / "run"
-    env = dict(os.environ, PYTHONPATH=str(ROOT), SMCTL_LOG_WRITER="process")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SMCTL_LOG_WRITER=writer)
     p = subprocess.Popen([sys.executable, "-m", "smctl.cli", "run", str(spec), "--out", str(out)], cwd=tmp_path,
                          env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=new_session)
     mcap = out / "run.mcap"
@@ -190,6 +190,20 @@ def _start_long_run(tmp_path, new_session=False):
     while time.time() < deadline and not (mcap.exists() and mcap.stat().st_size > 6 * 65536):
         time.sleep(0.05)
     return p, out, mcap
+
+
+def test_sigkill_of_an_inline_run_loses_at_most_the_open_chunk(tmp_path):
+    """The log in the run's own process (SMCTL_LOG_WRITER=inline, as sweep points write it)."""
+    p, out, mcap = _start_long_run(tmp_path, writer="inline")
+    p.kill()
+    p.wait(timeout=30)
+    size = mcap.stat().st_size
+    log = open_run(out)
+    assert log.truncated
+    msgs = list(log.raw_messages())
+    assert msgs, "whole chunks before the kill must be readable"
+    assert log.truncated_at is not None and size - log.truncated_at <= 65536 + 4096
+    assert {"/axis0/plant", "/axis0/fixed", "/can/frames"} <= {m[0] for m in msgs}
 
 
 def test_sigkill_of_the_run_leaves_the_log_finished_by_its_writer(tmp_path):
@@ -255,3 +269,27 @@ def test_ctrl_c_between_two_columns_of_a_tick_still_gives_metrics(tmp_path, monk
     assert result.status == "interrupted"
     assert 0 < result.metrics["ticks"] < 1000
     assert not open_run(tmp_path / "run.mcap").truncated
+
+
+def test_a_can_interface_that_is_not_there_is_a_clear_error(tmp_path, monkeypatch):
+    """Unknown to python-can (in the spec or as --interface), or one that cannot be opened: exit 2,
+    the file and field named, no run directory left."""
+    monkeypatch.chdir(tmp_path)
+    data = yaml.safe_load((EXP / "fig1c_eq42.yaml").read_text())
+    data.setdefault("can", {})["interface"] = "nosuchiface"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    r = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "o1")])
+    assert r.exit_code == 2
+    assert "can.interface" in r.output and "'nosuchiface'" in r.output and "socketcan" in r.output
+    assert not (tmp_path / "o1").exists()
+    r = runner.invoke(app, ["run", str(EXP / "fig1c_eq42.yaml"), "--out", str(tmp_path / "o2"), "--interface", "nosuch"])
+    assert r.exit_code == 2 and "--interface" in r.output
+    assert not (tmp_path / "o2").exists()
+    data["can"].update(interface="socketcan", channel="smctl-no-such-can0")  # known, but not there
+    bad.write_text(yaml.safe_dump(data))
+    r = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "o3")])
+    assert r.exit_code == 2, r.output
+    assert "could not open python-can interface 'socketcan'" in r.output
+    assert not (tmp_path / "o3").exists()
+    assert not (tmp_path / "results").exists()

@@ -234,3 +234,95 @@ def test_a_sweep_point_logs_inline(tmp_path, monkeypatch):
                            "run_dir": str(tmp_path / "p0"), "lyapunov": None, "trace": None})
     assert out["status"] == "ok", out
     assert (tmp_path / "p0" / "run.mcap").exists()
+
+
+def test_an_exit_without_close_does_not_hang_and_the_writer_finishes_the_file(tmp_path):
+    path = tmp_path / "e.mcap"
+    script = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(ROOT)!r})
+        from smctl.logproc import ProcessLog
+        log = ProcessLog({str(path)!r})
+        log.BATCH = 1
+        w = log.writer_for(log.channel("/a", "s.A", {SCHEMA!r}))
+        for k in range(100):
+            w(k, b'{{"v":%d}}' % k)
+        # no close(): the interpreter exits
+    """)
+    subprocess.run([sys.executable, "-c", script], timeout=60, check=True)
+    deadline = time.time() + 30
+    while True:
+        read = open_run(path)
+        if not read.truncated or time.time() > deadline:
+            break
+        time.sleep(0.05)
+    assert not read.truncated
+    assert [m["v"] for _, _, m in read.messages()] == list(range(100))
+
+
+def test_ctrl_c_during_a_hand_over_comes_after_it(tmp_path):
+    """The batch is handed over whole, then KeyboardInterrupt; nothing is lost, the handler is back."""
+    log = ProcessLog(tmp_path / "x.mcap")
+    w = log.writer_for(log.channel("/a", "s.A", SCHEMA))
+    real = log._conn.send_bytes
+
+    def send_bytes(data):
+        os.kill(os.getpid(), signal.SIGINT)  # arrives in the middle of the hand-over
+        real(data)
+
+    log._conn.send_bytes = send_bytes
+    written = []
+    with pytest.raises(KeyboardInterrupt):
+        for k in range(log.BATCH):
+            written.append(k)
+            w(k, b'{"v":%d}' % k)  # the call that fills the batch hands it over
+    log._conn.send_bytes = real
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert 0 < len(written) < log.BATCH
+    log.close()
+    assert [m["v"] for _, _, m in open_run(tmp_path / "x.mcap").messages()] == written
+
+
+def test_ctrl_c_while_waiting_for_an_answer_leaves_no_answer_behind(tmp_path):
+    log = ProcessLog(tmp_path / "x.mcap")
+    a = log.channel("/a", "s.A", SCHEMA)
+    real = log._conn.recv
+
+    def recv():
+        os.kill(os.getpid(), signal.SIGINT)
+        return real()
+
+    log._conn.recv = recv
+    with pytest.raises(KeyboardInterrupt):
+        log.channel("/b", "s.A", SCHEMA)
+    log._conn.recv = real
+    assert log.channel("/c", "s.A", SCHEMA) == a + 2  # its own answer, not /b's
+    log.log(99, 1, {"v": 1})
+    with pytest.raises(ValueError, match="unknown channel id 99"):
+        log.close()
+
+
+def test_values_marshal_would_change_go_as_pickle(tmp_path):
+    """marshal writes a numpy float (a buffer) as bytes: generic calls are pickled."""
+    np = pytest.importorskip("numpy")
+
+    def write(log):
+        ch = log.channel("/a", "s.A", SCHEMA)
+        log.log(ch, 1, {"v": np.float64(1.5)})
+        log.metadata("m", {"k": "v"})
+        log.close()
+
+    write(McapLogger(tmp_path / "inline.mcap"))
+    write(ProcessLog(tmp_path / "process.mcap"))
+    assert _sha(tmp_path / "inline.mcap") == _sha(tmp_path / "process.mcap")
+
+
+def test_writing_after_close_is_an_error(tmp_path):
+    log = ProcessLog(tmp_path / "x.mcap")
+    w = log.writer_for(log.channel("/a", "s.A", SCHEMA))
+    log.close()
+    with pytest.raises(ValueError, match="closed"):
+        for k in range(log.BATCH):
+            w(k, b'{"v":1}')
+    with pytest.raises(ValueError, match="closed"):
+        log.metadata("m", {})

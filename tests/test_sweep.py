@@ -56,7 +56,8 @@ SMALL = {
     "overrides": {"duration": 0.1, "metrics.late_start": 0.05, "assertions": None},
     "parameters": {
         "controller.d": [400.0, 600.0, 800.0, 1000.0],
-        "can.interface": ["virtual", "virtual", "no_such_interface", "virtual"],
+        # point 2 fails when it runs: socketcan is a python-can interface, but it has no such channel
+        "can.interface": ["virtual", "virtual", "socketcan", "virtual"],
     },
     "metrics": ["late_error_max", "reaching_time", "fixed_float_max_lsb", "control_tv_per_s", "bus_load_percent"],
     "assertions": {"all_ok": False},
@@ -249,7 +250,7 @@ def test_failing_point_is_reported_and_the_others_complete(small_pool):
     rows = _csv(res.out_dir / "sweep.csv")
     assert len(rows) == 4 and [r["index"] for r in rows] == ["0", "1", "2", "3"]
     assert [r["status"] for r in rows] == ["ok", "ok", "failed", "ok"]
-    assert "no_such_interface" in rows[2]["error"] and rows[2]["late_error_max"] == ""
+    assert "could not open python-can interface 'socketcan'" in rows[2]["error"] and rows[2]["late_error_max"] == ""
     for r in (rows[0], rows[1], rows[3]):
         assert r["error"] == "" and float(r["late_error_max"]) > 0 and float(r["fixed_float_max_lsb"]) <= 1.0
         d = res.out_dir / r["run_dir"]
