@@ -244,9 +244,16 @@ class ProcessLog:
     def records_writer(self, layout):
         return self._hot(self._register("call", "records_writer", (tuple((c, tuple(k)) for c, k in layout),)))
 
-    def bind(self, factory, args, methods):
+    def bind(self, factory, args, methods, results=()):
         obj = self._register("object", factory, tuple(args))
-        return tuple(self._hot(self._register("of", name, obj)) for name in methods)
+        hot = tuple(self._hot(self._register("of", name, obj)) for name in methods)
+        return hot + tuple(self._result_call(obj, name) for name in results)
+
+    def _result_call(self, obj, name):
+        def call(*args):
+            return self._sync((obj, name), *args)
+
+        return call
 
     def log(self, channel_id, log_time_ns, msg):
         self._check_open()
@@ -345,7 +352,13 @@ def _serve(conn, parent_end, path, kwargs):
                     _reply(conn, "error", error)
                     continue
                 try:
-                    _reply(conn, "ok", None if name == "opened" else getattr(log, name)(*a))
+                    if name == "opened":
+                        value = None
+                    elif name.__class__ is tuple:  # a bound object's method
+                        value = getattr(objects[name[0]], name[1])(*a)
+                    else:
+                        value = getattr(log, name)(*a)
+                    _reply(conn, "ok", value)
                 except Exception as e:  # noqa: BLE001 (raised in the run, as McapLogger would)
                     _reply(conn, "raise", e)
                 continue

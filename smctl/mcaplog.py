@@ -632,11 +632,13 @@ class McapLogger:
 
         return write
 
-    def bind(self, factory, args, methods):
-        """The methods named ``methods`` of ``factory(self, *args)``, an object that writes to this
-        log (the logger of :mod:`smctl.logproc` builds it in its writer process instead)."""
+    def bind(self, factory, args, methods, results=()):
+        """The methods named ``methods``, then those named ``results``, of ``factory(self, *args)``,
+        an object that writes to this log. (The logger of :mod:`smctl.logproc` builds it in its
+        writer process instead: there ``methods`` are queued and return nothing, ``results`` wait
+        for their return value.)"""
         obj = factory(self, *args)
-        return tuple(getattr(obj, name) for name in methods)
+        return tuple(getattr(obj, name) for name in tuple(methods) + tuple(results))
 
     # -- metadata / attachments -------------------------------------------------------
 

@@ -45,6 +45,50 @@ WS_FLOAT_KEYS = ("t", "error", "sigma", "iref", "saturated", "branch", "force", 
 REC_KEYS = ("t", "x", "y", "xr", "yr", "fx", "fy", "u0", "u1", "bx", "by", "fix0", "fix1", "flt0", "flt1")
 
 
+class WsShadow:
+    """The float reference of a work-space run, and the logging of each tick's messages.
+
+    ``tick`` takes the node's samples of this tick (as SI values) and, on a logged tick, the values
+    of the plant and fixed messages of both directions; it steps the float law and writes the
+    tick's six messages (plant, fixed, float per direction, in that order). When the firmware
+    drives the plant nothing of the float law feeds back, so the run hands this object to its log
+    (``log.bind``): with the log writer process it runs there, beside the log it fills, and
+    ``record()`` gives back the float currents for the metrics. When the float law drives the
+    plant it runs in the run itself and ``tick`` returns its currents and branches.
+    """
+
+    def __init__(self, log, law_args, layout):
+        self.flaw = FloatWorkspace2(*law_args)
+        self.write = log.records_writer(layout)
+        self.flt = ([], [])
+
+    def tick(self, t_ns, t, q, i_meas, f_meas, x_ref, modes, f_ref, logged):
+        """``modes``/``f_ref``: the node's latched modes (names) and force references (N) when they
+        changed, else None. ``logged``: None, or the plant and fixed values of direction 0 then 1."""
+        flaw = self.flaw
+        if modes is not None:
+            flaw.modes = list(modes)
+        if f_ref is not None:
+            flaw.f_ref = list(f_ref)
+        u = flaw.step(q, i_meas, f_meas, x_ref)
+        self.flt[0].append(u[0])
+        self.flt[1].append(u[1])
+        if logged is not None:
+            xf = flaw.x
+            n = len(logged) // 2
+            vals = []
+            for i in (0, 1):
+                vals += logged[i * n:(i + 1) * n]
+                vals += (t, x_ref[i] - xf[i], flaw.sigma[i], u[i], flaw.saturated[i],
+                         1 if flaw.branch[i] == "force" else 0, f_meas[i], xf[i])
+            self.write(t_ns, vals)
+        return u, [1 if b == "force" else 0 for b in flaw.branch]
+
+    def record(self):
+        """The float law's currents of every tick so far, per joint."""
+        return self.flt
+
+
 class WsHal:
     """HAL of the controller node: both joints' encoders, ADCs, current outputs; the force sensor."""
 
@@ -169,7 +213,7 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     if any(d.schedule for d in ws.directions):
         host.schedules = [sorted(d.schedule, key=lambda ch: ch.time) for d in ws.directions]
     l1, l2 = (link.length for link in spec.plant.links)
-    flaw = FloatWorkspace2(
+    law_args = (
         wc.T, l1, l2, ws_manifold_slopes(spec), wc.d, wc.d_force,
         [wc.contact_damping * max(nominal_force(d), 1e-9) for d in ws.directions],
         forces, [d.wall for d in ws.directions], [d.mode for d in ws.directions], nominal_mass_matrix(spec),
@@ -196,16 +240,20 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     io.event(0, 2, f"configured the work-space controller (node {node_id}); experiment starts at {t0} ns")
 
     # each logged tick: per direction, the plant, fixed and float messages (values of their keys)
-    log_tick = log.records_writer([(log.channel(topic, name, schema), keys) for i in range(2)
-                                   for topic, name, schema, keys in (
+    layout = [(log.channel(topic, name, schema), keys) for i in range(2) for topic, name, schema, keys in (
         (f"/axis{i}/plant", "smctl.PlantState", schemas.PLANT, WS_PLANT_KEYS),
         (f"/axis{i}/fixed", "smctl.LawFixed", schemas.LAW_FIXED, WS_FIXED_KEYS),
-        (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT, WS_FLOAT_KEYS))])
+        (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT, WS_FLOAT_KEYS))]
+    runs_fixed = res.runs_on == "fixed"
+    if runs_fixed:  # the float law does not feed back: it runs beside the log (see WsShadow)
+        shadow_tick, shadow_record = log.bind(WsShadow, (law_args, layout), ("tick",), results=("record",))
+    else:
+        shadow = WsShadow(log, law_args, layout)
+        shadow_tick, shadow_record = shadow.tick, shadow.record
     T_ns, host_ns, n = res.T_ns, res.host_ns, res.n_ticks
     T = T_ns / 1e9
     decim = spec.log.decimation
     pump = EventPump(bus, host, t0, phase_ns, host_ns, set_now)
-    runs_fixed = res.runs_on == "fixed"
     busy0, frames0 = bus.busy_ns, io.frames
     rows = []  # per tick, the values of REC_KEYS (columns after the loop)
     row = rows.append
@@ -229,37 +277,37 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
             cur = plant.cur  # (the plant replaces these lists, it does not change them)
             f_true = plant.force
             node.tick()
-            # float shadow on the node's samples
+            # the float shadow on the node's samples
             enc2, adc2, force2 = node.enc2, node.adc2, node.force
             qs = (enc2[0] * enc_lsb, enc2[1] * enc_lsb)
             ims = ((adc2[0] - adc_offset) * adc_lsb, (adc2[1] - adc_offset) * adc_lsb)
             fm = (force2[0] * F_LSB, force2[1] * F_LSB)
             xref = (node.ref[0] * WS_LSB, node.ref[1] * WS_LSB)
-            if node.modes != modes_seen:  # the shadow follows the modes and forces the node latched
+            modes = f_ref = None  # the shadow follows the modes and forces the node latched
+            if node.modes != modes_seen:
                 modes_seen = list(node.modes)
-                flaw.modes = [MODE_NAMES[m] for m in modes_seen]
+                modes = [MODE_NAMES[m] for m in modes_seen]
             if node.f_ref != f_ref_seen:
                 f_ref_seen = list(node.f_ref)
-                flaw.f_ref = [f_ref_seen[0] * F_LSB, f_ref_seen[1] * F_LSB]
-            u_float = flaw.step(qs, ims, fm, xref)
-            u_fixed = [node.iref2[0] * IREF_LSB, node.iref2[1] * IREF_LSB]
-            us = u_fixed if runs_fixed else u_float
-            branch = node.branch if runs_fixed else [1 if b == "force" else 0 for b in flaw.branch]
-            row((t, xt, yt, xref[0], xref[1], f_true[0], f_true[1], us[0], us[1], branch[0], branch[1],
-                 u_fixed[0], u_fixed[1], u_float[0], u_float[1]))
-            if k % decim == 0:
+                f_ref = (f_ref_seen[0] * F_LSB, f_ref_seen[1] * F_LSB)
+            u_fixed = (node.iref2[0] * IREF_LSB, node.iref2[1] * IREF_LSB)
+            logged = None
+            if k % decim == 0:  # the plant and fixed messages' values, direction 0 then 1
                 pos, vel = (xt, yt), (vx, vy)
-                xf = flaw.x  # fk(l1, l2, *qs), as the shadow computed it
-                vals = []
+                logged = []
                 for i in (0, 1):
-                    vals += (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0,
-                             t, node.e[i] * WS_IN_LSB,
-                             node.sp[i] * WS_IN_LSB if not node.branch[i] else node.sf[i] * F_LSB,
-                             u_fixed[i], bool(node.clipped2[i]), node.branch[i], fm[i], node.e[i], node.sp[i],
-                             node.iref2[i], node.force[i], node.enc2[i], node.adc2[i], node.x[i] * WS_IN_LSB,
-                             t, xref[i] - xf[i], flaw.sigma[i], u_float[i], flaw.saturated[i],
-                             1 if flaw.branch[i] == "force" else 0, fm[i], xf[i])
-                log_tick(t_ns, vals)
+                    logged += (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0,
+                               t, node.e[i] * WS_IN_LSB,
+                               node.sp[i] * WS_IN_LSB if not node.branch[i] else node.sf[i] * F_LSB,
+                               u_fixed[i], bool(node.clipped2[i]), node.branch[i], fm[i], node.e[i], node.sp[i],
+                               node.iref2[i], node.force[i], node.enc2[i], node.adc2[i], node.x[i] * WS_IN_LSB)
+            if runs_fixed:
+                shadow_tick(t_ns, t, qs, ims, fm, xref, modes, f_ref, logged)
+                us, branch = u_fixed, node.branch
+            else:
+                us, branch = shadow_tick(t_ns, t, qs, ims, fm, xref, modes, f_ref, logged)
+            row((t, xt, yt, xref[0], xref[1], f_true[0], f_true[1], us[0], us[1], branch[0], branch[1],
+                 u_fixed[0], u_fixed[1]))
             if k & 0x3FFF == 0:
                 prog.update(k)
                 if not all(abs(v) < 1e3 for v in q):
@@ -277,8 +325,12 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
         if message:
             io.event(t0 + stop_k * T_ns, 4 if status == "failed" else 3, message)
         bus.shutdown()
-    rec = {key: list(col) for key, col in zip(REC_KEYS, zip(*rows))} if rows else {}
-    m = compute_ws(rec, spec) if rows else {}
+    flt = shadow_record()  # the float currents (from the log writer, where the shadow ran there)
+    nrec = min(len(rows), len(flt[0]), len(flt[1]))  # (a Ctrl-C between the shadow's tick and the row)
+    rec = {key: list(col) for key, col in zip(REC_KEYS, zip(*rows[:nrec]))} if nrec else {}
+    if nrec:
+        rec["flt0"], rec["flt1"] = list(flt[0][:nrec]), list(flt[1][:nrec])
+    m = compute_ws(rec, spec) if nrec else {}
     span = max(1, stop_k * T_ns)
     m["frames"] = io.frames
     m["frames_during_run"] = io.frames - frames0

@@ -26,10 +26,12 @@ def _sha(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-@pytest.mark.parametrize("name", ["fig4_compliance", "fig3_step_coupled", "fig1c_eq42"])
-def test_a_run_logged_by_the_writer_process_is_the_inline_file(tmp_path, name):
-    """Work-space, multi-axis and single-axis runs: byte for byte the same log either way."""
-    spec, text, res = prepare(EXPERIMENTS / f"{name}.yaml")
+@pytest.mark.parametrize("name,controller", [("fig4_compliance", None), ("force", "float"),
+                                             ("fig3_step_coupled", None), ("fig1c_eq42", None)])
+def test_a_run_logged_by_the_writer_process_is_the_inline_file(tmp_path, name, controller):
+    """Work-space (its float shadow runs in the writer; with the float law driving, in the run),
+    multi-axis and single-axis runs: byte for byte the same log, metrics included, either way."""
+    spec, text, res = prepare(EXPERIMENTS / f"{name}.yaml", controller)
     files = {}
     for writer in ("inline", "process"):
         files[writer] = tmp_path / f"{writer}.mcap"
