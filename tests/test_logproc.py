@@ -328,3 +328,30 @@ def test_writing_after_close_is_an_error(tmp_path):
             w(k, b'{"v":1}')
     with pytest.raises(ValueError, match="closed"):
         log.metadata("m", {})
+
+
+@pytest.mark.parametrize("writer", ["process", "inline"])
+def test_an_interrupted_work_space_run_has_its_metrics_and_log(tmp_path, monkeypatch, writer):
+    """Ctrl-C in the middle of a Fig. 4 run: the shadow's record comes back from the writer and is
+    cut to the ticks the run completed."""
+    from smctl import plants
+
+    calls = {"n": 0}
+    orig = plants.ArmPlant.advance
+
+    def advance(self, *a):
+        calls["n"] += 1
+        if calls["n"] == 1500:
+            raise KeyboardInterrupt
+        return orig(self, *a)
+
+    monkeypatch.setattr(plants.ArmPlant, "advance", advance)
+    spec, text, res = prepare(EXPERIMENTS / "fig4_compliance.yaml")
+    result = runner.run(res, tmp_path / "run.mcap", text, progress=False, writer=writer)
+    assert result.status == "interrupted"
+    assert 1.4 < result.stopped_at < 1.6
+    assert result.metrics["fixed_float_max_lsb"] > 0
+    read = open_run(tmp_path / "run.mcap")
+    assert not read.truncated
+    assert sum(1 for _ in read.messages(["/axis0/float"])) == 1500
+    assert not multiprocessing.active_children()
