@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import json
 import math
-
-import can
 import random
 import sys
 import time
 from dataclasses import dataclass, field
+
+import can
 
 from firmware_model.drive import DriveNode
 from firmware_model.registers import IREF_Q, POS_BITS_PER_REV
