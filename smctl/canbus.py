@@ -140,14 +140,20 @@ class TimedBus:
     def __init__(self, bitrate, node_names, interface="virtual", channel=None, on_frame=None, recv_timeout=None):
         self.bit_ns = 1_000_000_000 // bitrate
         self.interface = interface
-        if channel is None:
+        if channel is None and interface == "virtual":  # a private channel per run
             channel = f"smctl-{next(_channel_counter)}"
         self.channel = channel
         kwargs = {"interface": interface, "channel": channel, "bitrate": bitrate}
         if interface == "virtual":
             kwargs = {"interface": "virtual", "channel": channel, "preserve_timestamps": True,
                       "receive_own_messages": False}
-        self.buses = {name: can.Bus(**kwargs) for name in node_names}
+        self.buses = {}
+        try:
+            for name in node_names:
+                self.buses[name] = can.Bus(**kwargs)
+        except BaseException:
+            self.shutdown()  # the ones already open
+            raise
         if interface == "virtual" and self.FAST_QUEUES:
             for bus in self.buses.values():
                 _use_simple_queue(bus)

@@ -121,14 +121,14 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
         s, text, res = prepare(spec, controller.value if controller else None)
     except UserError as exc:
         _fail(exc)
-    if interface:
+    if interface is not None:
         from .spec import check_interface
 
         try:
             s.can.interface = check_interface(interface)
         except ValueError as exc:
             _fail(UserError(None, "--interface", str(exc)))
-    if channel:
+    if channel is not None:
         s.can.channel = channel
     given_dir_existed = out_dir is not None and pathlib.Path(out_dir).exists()
     run_dir = out_dir_for(out_dir, s.name)
@@ -140,6 +140,9 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
         if not (given_dir_existed and pathlib.Path(out_dir).resolve() == pathlib.Path(run_dir).resolve()):
             with contextlib.suppress(OSError):
                 pathlib.Path(run_dir).rmdir()  # (only if empty)
+        if interface is not None or channel is not None:  # the options chose the bus, not the spec
+            exc = UserError(None, "/".join(o for o, v in (("--interface", interface), ("--channel", channel))
+                                           if v is not None), exc.message)
         _fail(exc)
     finally:
         signal.signal(signal.SIGINT, old)

@@ -67,8 +67,9 @@ def can_fork_writer() -> bool:
 
 
 @contextlib.contextmanager
-def _sigint_held():
-    """Hold Ctrl-C (SIGINT) for the block and deliver it right after, to its own handler.
+def _sigint_held(deliver=True):
+    """Hold Ctrl-C (SIGINT) for the block and deliver it right after, to its own handler (or, with
+    ``deliver=False``, drop it).
 
     A signal's exception can come after any call; inside a pipe write or a wait for an answer it
     would leave half a message, or an answer for a later call. In the main thread the handler is
@@ -83,9 +84,14 @@ def _sigint_held():
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
-        if caught:
+        signal.signal(signal.SIGINT, signal.SIG_DFL if old is None else old)  # (None: set outside Python)
+        if caught and deliver:
             signal.raise_signal(signal.SIGINT)  # now the run's own handler (Ctrl-C: KeyboardInterrupt)
+
+
+def sigint_ignored():
+    """Ctrl-C has no effect in the block (a run finishing its log and metrics: it is complete)."""
+    return _sigint_held(deliver=False)
 
 
 WRITERS = ("auto", "process", "inline")
@@ -113,26 +119,29 @@ class ProcessLog:
 
     def __init__(self, path, **kwargs):
         self.path = pathlib.Path(path)
-        ctx = multiprocessing.get_context("fork")
-        self._conn, child = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_serve, args=(child, self._conn, str(path), kwargs),
-                                 name="smctl-log-writer")
-        with _sigint_held():  # (the writer ignores SIGINT from its start; until then the held handler)
-            self._proc.start()
-        child.close()
-        _OPEN.add(self)
-        # at an interpreter exit without close(): close the pipe before multiprocessing joins its
-        # children, so that the writer finishes the file and the exit does not wait for it forever
-        self._finalizer = multiprocessing.util.Finalize(self, _close_quietly, args=(self._conn,), exitpriority=10)
         self._buf = []
         self._plain = True  # the batch holds hot calls only (marshal; see the module's docstring)
         self._ops = _FIRST_HANDLER
         self._closed = False
         self._failed = None  # the writer's error, once raised here
         self._fixed = {}  # McapLogger method name -> its queued call
+        self._finalizer = None
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=True)
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, str(path), kwargs),
+                                 name="smctl-log-writer")
         try:
+            with _sigint_held():  # (the writer ignores SIGINT from its start; until then the held handler)
+                self._proc.start()
+                child.close()
+                _OPEN.add(self)
+                # at an interpreter exit without close(): close the pipe before multiprocessing joins
+                # its children, so that the writer finishes the file and the exit does not wait forever
+                self._finalizer = multiprocessing.util.Finalize(self, _close_quietly, args=(self._conn,),
+                                                                exitpriority=10)
             self._sync("opened")  # the writer's McapLogger exists (or its error is raised here)
         except BaseException:
+            child.close()
             self._shut()
             raise
 
@@ -164,7 +173,8 @@ class ProcessLog:
                 except OSError:  # BrokenPipeError and the like: the writer is gone
                     self._writer_died()
         if poll and self._conn.poll():  # unasked, the writer speaks only to say it failed
-            self._answer()
+            with _sigint_held():
+                self._answer()
 
     def _answer(self):
         try:
@@ -288,15 +298,17 @@ class ProcessLog:
     def _shut(self):
         self._closed = True
         _OPEN.discard(self)
-        self._finalizer.cancel()
+        if self._finalizer is not None:
+            self._finalizer.cancel()
         try:
             self._conn.close()
         finally:
-            self._proc.join(60)
-            if self._proc.exitcode is None:  # pragma: no cover (a writer that does not finish)
-                self._proc.kill()
-                self._proc.join()
-                raise RuntimeError(f"the log writer of {self.path} did not finish the file in 60 s; killed")
+            if self._proc.pid is not None:  # (started)
+                self._proc.join(60)
+                if self._proc.exitcode is None:  # pragma: no cover (a writer that does not finish)
+                    self._proc.kill()
+                    self._proc.join()
+                    raise RuntimeError(f"the log writer of {self.path} did not finish the file in 60 s; killed")
 
     @property
     def closed(self):

@@ -20,8 +20,6 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-import can
-
 from firmware_model.drive import DriveNode
 from firmware_model.registers import IREF_Q, POS_BITS_PER_REV
 
@@ -32,7 +30,7 @@ from .derived import Resolved
 from .host import Host
 from .laws import FloatEq17, FloatEq42, FloatSign
 from .framelog import FrameLog
-from .logproc import open_log
+from .logproc import open_log, sigint_ignored
 from .metrics import compute
 from .plants import make_plant
 
@@ -173,7 +171,7 @@ class RunIO:
         try:  # the bus first: if it cannot be opened, nothing is written
             self.bus = TimedBus(spec.can.bitrate, ["host", "drive"], interface=spec.can.interface,
                                 channel=spec.can.channel, on_frame=self.on_frame)
-        except (can.CanError, OSError) as exc:  # (socketcan without the kernel's CAN: OSError)
+        except Exception as exc:  # noqa: BLE001 (backends raise CanError, OSError, ValueError, ImportError, ...)
             raise BusUnavailable(spec.can.interface, spec.can.channel, exc) from exc
         try:
             log = self.log = open_log(mcap_path, chunk_size=spec.log.chunk_size, writer=writer)
@@ -204,8 +202,12 @@ class RunIO:
                         msg.dlc, data, f.sender, f.bits, f.start_ns - f.ready_ns)
 
     def close(self):
-        """Finish the log (idempotent): after a normal end, and when a run stops by an exception."""
-        self.log.close()
+        """Finish the log and shut the bus down (idempotent): after a normal end, and when a run
+        stops by an exception."""
+        try:
+            self.log.close()
+        finally:
+            self.bus.shutdown()
 
     def configure(self, set_now):
         """Run the bus until idle (the start-up frames); returns the time of the last completion."""
@@ -566,36 +568,37 @@ def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
             event(end_ns, 4 if status == "failed" else 3, message)
         bus.shutdown()
 
-    if single:  # the record's "t" and "u" (see the single-axis loop)
-        import numpy as np
+    with sigint_ignored():  # the run is complete: a Ctrl-C now would only lose its end
+        if single:  # the record's "t" and "u" (see the single-axis loop)
+            import numpy as np
 
-        rec = axes[0].rec
-        rec["t"].frombytes((np.arange(len(rec["x1"]), dtype=np.float64) * T).tobytes())
-        if axes[0].fw_active:
-            rec["u"] = rec["iref_fixed"] if runs_fixed else rec["iref_float"]
-    per_axis = []
-    for a, ax_spec in zip(axes, spec.axes):
-        rec = a.rec
-        # the columns filled every tick; a Ctrl-C between two of their appends (a signal's exception
-        # comes after any call) leaves the first ones a tick longer: all are cut to the shortest
-        filled = [key for key in rec if a.fw_active or key not in ("iref_fixed", "iref_float")]
-        nmin = min(len(rec[key]) for key in filled)
-        if nmin:
-            per_axis.append(compute({k2: (v if len(v) == nmin or k2 not in filled else v[:nmin])
-                                     for k2, v in rec.items()}, spec, IREF_LSB, ax_spec))
-        else:
-            per_axis.append({})
-    m = dict(per_axis[0])
-    span = max(1, stop_k * T_ns)
-    m["frames"] = io.frames
-    m["frames_during_run"] = io.frames - frames0
-    m["bus_load_percent"] = 100.0 * (bus.busy_ns - bus_busy0) / span
-    m["heartbeats_received"] = host.heartbeats
-    m["drive_rx_bad"] = sum(a.drive.rx_bad for a in axes)
-    m["drive_status"] = [a.drive.status for a in axes]
-    if not single:
-        m["axes"] = per_axis
-    log.metadata("smctl.result", {"status": status, "message": message, "metrics": json.dumps(m)})
-    log.close()
+            rec = axes[0].rec
+            rec["t"].frombytes((np.arange(len(rec["x1"]), dtype=np.float64) * T).tobytes())
+            if axes[0].fw_active:
+                rec["u"] = rec["iref_fixed"] if runs_fixed else rec["iref_float"]
+        per_axis = []
+        for a, ax_spec in zip(axes, spec.axes):
+            rec = a.rec
+            # the columns filled every tick; a Ctrl-C between two of their appends (a signal's exception
+            # comes after any call) leaves the first ones a tick longer: all are cut to the shortest
+            filled = [key for key in rec if a.fw_active or key not in ("iref_fixed", "iref_float")]
+            nmin = min(len(rec[key]) for key in filled)
+            if nmin:
+                per_axis.append(compute({k2: (v if len(v) == nmin or k2 not in filled else v[:nmin])
+                                         for k2, v in rec.items()}, spec, IREF_LSB, ax_spec))
+            else:
+                per_axis.append({})
+        m = dict(per_axis[0])
+        span = max(1, stop_k * T_ns)
+        m["frames"] = io.frames
+        m["frames_during_run"] = io.frames - frames0
+        m["bus_load_percent"] = 100.0 * (bus.busy_ns - bus_busy0) / span
+        m["heartbeats_received"] = host.heartbeats
+        m["drive_rx_bad"] = sum(a.drive.rx_bad for a in axes)
+        m["drive_status"] = [a.drive.status for a in axes]
+        if not single:
+            m["axes"] = per_axis
+        log.metadata("smctl.result", {"status": status, "message": message, "metrics": json.dumps(m)})
+        log.close()
     return RunResult(status=status, metrics=m, stopped_at=stop_k * T if status != "ok" else None,
                      message=message, wall_s=time.perf_counter() - wall0)

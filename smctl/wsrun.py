@@ -24,6 +24,7 @@ from .derived import nominal_force, nominal_mass_matrix, ws_manifold_slopes
 from .plants import make_plant
 from .runner import EventPump, RunResult, _Progress, make_reference
 from .wsmetrics import compute_ws
+from .logproc import sigint_ignored
 from .wslaws import FloatWorkspace2
 
 POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
@@ -325,22 +326,23 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
         if message:
             io.event(t0 + stop_k * T_ns, 4 if status == "failed" else 3, message)
         bus.shutdown()
-    flt = shadow_record()  # the float currents (from the log writer, where the shadow ran there)
-    nrec = min(len(rows), len(flt[0]), len(flt[1]))  # (a Ctrl-C between the shadow's tick and the row)
-    rec = {key: list(col) for key, col in zip(REC_KEYS, zip(*rows[:nrec]))} if nrec else {}
-    if nrec:
-        rec["flt0"], rec["flt1"] = list(flt[0][:nrec]), list(flt[1][:nrec])
-    m = compute_ws(rec, spec) if nrec else {}
-    span = max(1, stop_k * T_ns)
-    m["frames"] = io.frames
-    m["frames_during_run"] = io.frames - frames0
-    m["bus_load_percent"] = 100.0 * (bus.busy_ns - busy0) / span
-    m["heartbeats_received"] = host.heartbeats
-    m["drive_rx_bad"] = node.rx_bad
-    m["drive_status"] = [node.status]
-    import json
+    with sigint_ignored():  # the run is complete: a Ctrl-C now would only lose its end
+        flt = shadow_record()  # the float currents (from the log writer, where the shadow ran there)
+        nrec = min(len(rows), len(flt[0]), len(flt[1]))  # (a Ctrl-C between the shadow's tick and the row)
+        rec = {key: list(col) for key, col in zip(REC_KEYS, zip(*rows[:nrec]))} if nrec else {}
+        if nrec:
+            rec["flt0"], rec["flt1"] = list(flt[0][:nrec]), list(flt[1][:nrec])
+        m = compute_ws(rec, spec) if nrec else {}
+        span = max(1, stop_k * T_ns)
+        m["frames"] = io.frames
+        m["frames_during_run"] = io.frames - frames0
+        m["bus_load_percent"] = 100.0 * (bus.busy_ns - busy0) / span
+        m["heartbeats_received"] = host.heartbeats
+        m["drive_rx_bad"] = node.rx_bad
+        m["drive_status"] = [node.status]
+        import json
 
-    log.metadata("smctl.result", {"status": status, "message": message, "metrics": json.dumps(m)})
-    log.close()
+        log.metadata("smctl.result", {"status": status, "message": message, "metrics": json.dumps(m)})
+        log.close()
     return RunResult(status=status, metrics=m, stopped_at=stop_k * T if status != "ok" else None,
                      message=message, wall_s=time.perf_counter() - wall0)

@@ -292,4 +292,10 @@ def test_a_can_interface_that_is_not_there_is_a_clear_error(tmp_path, monkeypatc
     assert r.exit_code == 2, r.output
     assert "could not open python-can interface 'socketcan'" in r.output
     assert not (tmp_path / "o3").exists()
+    for iface in ("socketcan", "kvaser"):  # chosen on the command line: the option is named
+        r = runner.invoke(app, ["run", str(EXP / "fig1c_eq42.yaml"), "--out", str(tmp_path / "o4"),
+                                "--interface", iface])
+        assert r.exit_code == 2, r.output
+        assert f"--interface: could not open python-can interface '{iface}'" in r.output
+        assert not (tmp_path / "o4").exists()
     assert not (tmp_path / "results").exists()

@@ -355,3 +355,36 @@ def test_an_interrupted_work_space_run_has_its_metrics_and_log(tmp_path, monkeyp
     assert not read.truncated
     assert sum(1 for _ in read.messages(["/axis0/float"])) == 1500
     assert not multiprocessing.active_children()
+
+
+def test_ctrl_c_while_the_writer_starts_leaves_nothing_behind(tmp_path, monkeypatch):
+    real_start = multiprocessing.context.ForkProcess.start
+
+    def start(self):
+        real_start(self)
+        os.kill(os.getpid(), signal.SIGINT)  # held until the log is set up, then raised
+
+    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", start)
+    with pytest.raises(KeyboardInterrupt):
+        ProcessLog(tmp_path / "x.mcap")
+    assert not multiprocessing.active_children()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_ctrl_c_while_a_finished_run_writes_its_end_is_ignored(tmp_path, monkeypatch):
+    """The run is complete: its metrics, result and the finished log are kept."""
+    from smctl import wsrun
+
+    real = wsrun.compute_ws
+
+    def compute_ws(rec, spec):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real(rec, spec)
+
+    monkeypatch.setattr(wsrun, "compute_ws", compute_ws)
+    spec, text, res = prepare(EXPERIMENTS / "force.yaml")
+    result = runner.run(res, tmp_path / "run.mcap", text, progress=False, writer="process")
+    assert result.status == "ok" and result.metrics["fixed_float_max_lsb"] >= 0
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    read = open_run(tmp_path / "run.mcap")
+    assert not read.truncated and read.metadata()["smctl.result"]["status"] == "ok"
