@@ -21,6 +21,10 @@ the position (int64: the position's resolution, differentiated by the velocity e
 close the fixed-point law comes to the float one); Jacobian entries Q24 m/rad; ``J * da`` <
 2**25 * 2**31; det Q24 m^2. Increments are clipped to int32 before the
 mapping. Stored state: the errors, sigmas and currents of the last tick (inputs, exact).
+
+Every tick's outputs (``enc2``, ``adc2``, ``force``, ``x``, ``e``, ``sp``, ``sf``, ``branch``, ``clipped2``,
+``iref2``) and the latched ``ref``, ``modes``, ``f_ref`` are new lists, never changed in place: the
+host side logs them by reference (smctl.wsrun.WsShadow).
 """
 
 from .drive import CAN_CURRENT_SHIFT, DriveNode

@@ -132,7 +132,9 @@ class Wall:
 class ArmPlant:
     """An arm (smctl.arm) driven by joint currents: ``tau_j = KT_j i_j``; contact walls; mass changes.
 
-    Mass changes take effect at the first control tick at or after their time.
+    Mass changes take effect at the first control tick at or after their time. ``advance`` replaces
+    ``q``, ``qd``, ``cur``, ``force``, ``tip`` and ``tip_velocity`` with new objects rather than
+    changing them (the work-space run hands them to its log writer, which encodes them later).
     """
 
     def __init__(self, model, torque_constant, q0, qd0=None, integration_step=2.5e-4, walls=(), mass_changes=()):

@@ -49,39 +49,57 @@ REC_KEYS = ("t", "x", "y", "xr", "yr", "fx", "fy", "u0", "u1", "bx", "by", "fix0
 class WsShadow:
     """The float reference of a work-space run, and the logging of each tick's messages.
 
-    ``tick`` takes the node's samples of this tick (as SI values) and, on a logged tick, the values
-    of the plant and fixed messages of both directions; it steps the float law and writes the
-    tick's six messages (plant, fixed, float per direction, in that order). When the firmware
-    drives the plant nothing of the float law feeds back, so the run hands this object to its log
-    (``log.bind``): with the log writer process it runs there, beside the log it fills, and
-    ``record()`` gives back the float currents for the metrics. When the float law drives the
-    plant it runs in the run itself and ``tick`` returns its currents and branches.
+    ``tick`` takes this tick's raw values (the node's samples and outputs, the plant's state) and
+    does the rest: the samples in SI units, the float law's step on them, and on a logged tick the
+    six messages (plant, fixed, float per direction, in that order). When the firmware drives the
+    plant nothing of this feeds back, so the run hands the object to its log (``log.bind``): with
+    the log writer process it runs there, beside the log it fills, and ``record()`` gives back the
+    float currents for the metrics. When the float law drives the plant it runs in the run itself
+    and ``tick`` returns its currents and branches.
+
+    The lists it is given (the node's ``enc2``, ``e``, ``iref2``, ..., the plant's ``q``, ``cur``,
+    ...) are read, never changed; node and plant replace them every tick rather than change them,
+    which the writer process relies on (they are encoded when their batch is handed over).
     """
 
-    def __init__(self, log, law_args, layout):
+    def __init__(self, log, law_args, layout, enc_lsb, adc_lsb, adc_offset):
         self.flaw = FloatWorkspace2(*law_args)
         self.write = log.records_writer(layout)
         self.flt = ([], [])
+        self.enc_lsb, self.adc_lsb, self.adc_offset = enc_lsb, adc_lsb, adc_offset
+        self.modes_seen = self.f_ref_seen = None
 
-    def tick(self, t_ns, t, q, i_meas, f_meas, x_ref, modes, f_ref, logged):
-        """``modes``/``f_ref``: the node's latched modes (names) and force references (N) when they
-        changed, else None. ``logged``: None, or the plant and fixed values of direction 0 then 1."""
+    def tick(self, t_ns, t, logged, enc2, adc2, force, ref, modes, f_ref, plant, node):
+        """``modes``, ``f_ref``: the node's latched modes and force references (the shadow follows
+        them); ``plant``: (tip, tip velocity, currents, contact forces, joint angles); ``node``: the
+        node's (e, sp, sf, branch, clipped2, iref2, x); ``logged``: write this tick's messages."""
         flaw = self.flaw
-        if modes is not None:
-            flaw.modes = list(modes)
-        if f_ref is not None:
-            flaw.f_ref = list(f_ref)
-        u = flaw.step(q, i_meas, f_meas, x_ref)
+        if modes != self.modes_seen:
+            self.modes_seen = list(modes)
+            flaw.modes = [MODE_NAMES[m] for m in modes]
+        if f_ref != self.f_ref_seen:
+            self.f_ref_seen = list(f_ref)
+            flaw.f_ref = [f_ref[0] * F_LSB, f_ref[1] * F_LSB]
+        enc_lsb, adc_lsb, adc_offset = self.enc_lsb, self.adc_lsb, self.adc_offset
+        qs = (enc2[0] * enc_lsb, enc2[1] * enc_lsb)
+        ims = ((adc2[0] - adc_offset) * adc_lsb, (adc2[1] - adc_offset) * adc_lsb)
+        fm = (force[0] * F_LSB, force[1] * F_LSB)
+        xref = (ref[0] * WS_LSB, ref[1] * WS_LSB)
+        u = flaw.step(qs, ims, fm, xref)
         self.flt[0].append(u[0])
         self.flt[1].append(u[1])
-        if logged is not None:
+        if logged:
+            pos, vel, cur, f_true, q = plant
+            e, sp, sf, branch, clipped2, iref2, x = node
             xf = flaw.x
-            n = len(logged) // 2
             vals = []
             for i in (0, 1):
-                vals += logged[i * n:(i + 1) * n]
-                vals += (t, x_ref[i] - xf[i], flaw.sigma[i], u[i], flaw.saturated[i],
-                         1 if flaw.branch[i] == "force" else 0, f_meas[i], xf[i])
+                vals += (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0,
+                         t, e[i] * WS_IN_LSB, sp[i] * WS_IN_LSB if not branch[i] else sf[i] * F_LSB,
+                         iref2[i] * IREF_LSB, bool(clipped2[i]), branch[i], fm[i], e[i], sp[i], iref2[i], force[i],
+                         enc2[i], adc2[i], x[i] * WS_IN_LSB,
+                         t, xref[i] - xf[i], flaw.sigma[i], u[i], flaw.saturated[i],
+                         1 if flaw.branch[i] == "force" else 0, fm[i], xf[i])
             self.write(t_ns, vals)
         return u, [1 if b == "force" else 0 for b in flaw.branch]
 
@@ -246,10 +264,11 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
         (f"/axis{i}/fixed", "smctl.LawFixed", schemas.LAW_FIXED, WS_FIXED_KEYS),
         (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT, WS_FLOAT_KEYS))]
     runs_fixed = res.runs_on == "fixed"
+    shadow_args = (law_args, layout, enc_lsb, adc_lsb, hal.adc_offset)
     if runs_fixed:  # the float law does not feed back: it runs beside the log (see WsShadow)
-        shadow_tick, shadow_record = log.bind(WsShadow, (law_args, layout), ("tick",), results=("record",))
+        shadow_tick, shadow_record = log.bind(WsShadow, shadow_args, ("tick",), results=("record",))
     else:
-        shadow = WsShadow(log, law_args, layout)
+        shadow = WsShadow(log, *shadow_args)
         shadow_tick, shadow_record = shadow.tick, shadow.record
     T_ns, host_ns, n = res.T_ns, res.host_ns, res.n_ticks
     T = T_ns / 1e9
@@ -261,8 +280,6 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     prog = _Progress(n, progress if progress is not None else (sys.stderr.isatty() and n >= 200_000))
     status, stop_k, message = "ok", n, ""
     mass_events = list(spec.plant.mass_changes)
-    adc_offset = hal.adc_offset
-    modes_seen = f_ref_seen = None
     try:
         for k in range(n):
             t_ns = t0 + k * T_ns
@@ -274,39 +291,19 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
                 io.event(t_ns, 2, f"link {me.link} mass -> {me.mass} kg")
             q = plant.q
             xt, yt = plant.tip
-            vx, vy = plant.tip_velocity
             cur = plant.cur  # (the plant replaces these lists, it does not change them)
             f_true = plant.force
             node.tick()
-            # the float shadow on the node's samples
-            enc2, adc2, force2 = node.enc2, node.adc2, node.force
-            qs = (enc2[0] * enc_lsb, enc2[1] * enc_lsb)
-            ims = ((adc2[0] - adc_offset) * adc_lsb, (adc2[1] - adc_offset) * adc_lsb)
-            fm = (force2[0] * F_LSB, force2[1] * F_LSB)
+            # the float shadow on the node's samples, and the tick's messages (WsShadow.tick)
             xref = (node.ref[0] * WS_LSB, node.ref[1] * WS_LSB)
-            modes = f_ref = None  # the shadow follows the modes and forces the node latched
-            if node.modes != modes_seen:
-                modes_seen = list(node.modes)
-                modes = [MODE_NAMES[m] for m in modes_seen]
-            if node.f_ref != f_ref_seen:
-                f_ref_seen = list(node.f_ref)
-                f_ref = (f_ref_seen[0] * F_LSB, f_ref_seen[1] * F_LSB)
             u_fixed = (node.iref2[0] * IREF_LSB, node.iref2[1] * IREF_LSB)
-            logged = None
-            if k % decim == 0:  # the plant and fixed messages' values, direction 0 then 1
-                pos, vel = (xt, yt), (vx, vy)
-                logged = []
-                for i in (0, 1):
-                    logged += (t, pos[i], vel[i], cur[i], 0.0, xref[i], f_true[i], q[i], 0.0,
-                               t, node.e[i] * WS_IN_LSB,
-                               node.sp[i] * WS_IN_LSB if not node.branch[i] else node.sf[i] * F_LSB,
-                               u_fixed[i], bool(node.clipped2[i]), node.branch[i], fm[i], node.e[i], node.sp[i],
-                               node.iref2[i], node.force[i], node.enc2[i], node.adc2[i], node.x[i] * WS_IN_LSB)
+            out = shadow_tick(t_ns, t, k % decim == 0, node.enc2, node.adc2, node.force, node.ref, node.modes,
+                              node.f_ref, (plant.tip, plant.tip_velocity, cur, f_true, q),
+                              (node.e, node.sp, node.sf, node.branch, node.clipped2, node.iref2, node.x))
             if runs_fixed:
-                shadow_tick(t_ns, t, qs, ims, fm, xref, modes, f_ref, logged)
                 us, branch = u_fixed, node.branch
             else:
-                us, branch = shadow_tick(t_ns, t, qs, ims, fm, xref, modes, f_ref, logged)
+                us, branch = out
             row((t, xt, yt, xref[0], xref[1], f_true[0], f_true[1], us[0], us[1], branch[0], branch[1],
                  u_fixed[0], u_fixed[1]))
             if k & 0x3FFF == 0:
