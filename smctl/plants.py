@@ -222,18 +222,22 @@ class ArmPlant:
         walls = self._wall_terms
         if walls is None or len(walls) != len(self.walls):
             walls = self._wall_terms = tuple((w.axis, w.side, w.H, w.k, w.rate, w.position0,
-                                              w.position if w.steps else None) for w in self.walls)
+                                              tuple(w.steps) if w.steps else None) for w in self.walls)
         cos, sin = math.cos, math.sin
 
         def wall_forces(ts, x, y, vx, vy):
             """Wall.force of every wall at the tip (x, y) moving at (vx, vy), summed per direction."""
             fx = fy = 0.0
-            for axis, side, H, kd, rate, z0, position in walls:
+            for axis, side, H, kd, rate, z0, steps in walls:
                 if axis:
                     z, zd = y, vy
                 else:
                     z, zd = x, vx
-                dz = side * (z - (z0 + rate * ts if position is None else position(ts)))  # penetration
+                if steps is not None:  # Wall.position: the last step reached, moving at the rate
+                    for t_step, z_step in steps:
+                        if ts >= t_step:
+                            z0 = z_step
+                dz = side * (z - (z0 + rate * ts))  # penetration
                 if dz > 0.0:
                     f = 1.0 + kd * (side * (zd - rate))
                     if f > 0.0:
