@@ -192,11 +192,9 @@ def _start_long_run(tmp_path, new_session=False, writer="process"):
     return p, out, mcap
 
 
-def test_sigkill_of_an_inline_run_loses_at_most_the_open_chunk(tmp_path):
-    """The log in the run's own process (SMCTL_LOG_WRITER=inline, as sweep points write it)."""
-    p, out, mcap = _start_long_run(tmp_path, writer="inline")
-    p.kill()
-    p.wait(timeout=30)
+def _assert_cut_after_whole_chunks(out, mcap):
+    """The file of a killed writer: readable whole chunks, cut at most one chunk (plus its
+    compressed framing) before its end."""
     size = mcap.stat().st_size
     log = open_run(out)
     assert log.truncated
@@ -204,6 +202,14 @@ def test_sigkill_of_an_inline_run_loses_at_most_the_open_chunk(tmp_path):
     assert msgs, "whole chunks before the kill must be readable"
     assert log.truncated_at is not None and size - log.truncated_at <= 65536 + 4096
     assert {"/axis0/plant", "/axis0/fixed", "/can/frames"} <= {m[0] for m in msgs}
+
+
+def test_sigkill_of_an_inline_run_loses_at_most_the_open_chunk(tmp_path):
+    """The log in the run's own process (SMCTL_LOG_WRITER=inline, as sweep points write it)."""
+    p, out, mcap = _start_long_run(tmp_path, writer="inline")
+    p.kill()
+    p.wait(timeout=30)
+    _assert_cut_after_whole_chunks(out, mcap)
 
 
 def test_sigkill_of_the_run_leaves_the_log_finished_by_its_writer(tmp_path):
@@ -232,13 +238,7 @@ def test_sigkill_of_run_and_writer_loses_at_most_the_open_chunk(tmp_path):
     os.killpg(p.pid, signal.SIGKILL)
     p.wait(timeout=30)
     time.sleep(0.5)  # the writer (reaped by init) wrote what it wrote
-    size = mcap.stat().st_size
-    log = open_run(out)
-    assert log.truncated
-    msgs = list(log.raw_messages())
-    assert msgs, "whole chunks before the kill must be readable"
-    assert log.truncated_at is not None and size - log.truncated_at <= 65536 + 4096
-    assert {"/axis0/plant", "/axis0/fixed", "/can/frames"} <= {m[0] for m in msgs}
+    _assert_cut_after_whole_chunks(out, mcap)
 
 
 @pytest.mark.parametrize("name,stop_at", [

@@ -26,6 +26,18 @@ def _sha(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _finished_by_the_writer(path, timeout=30):
+    """The log at ``path`` once its writer (outliving the process that wrote) has finished it."""
+    deadline = time.time() + timeout
+    while True:
+        read = open_run(path)
+        if not read.truncated or time.time() > deadline:
+            break
+        time.sleep(0.05)
+    assert not read.truncated, read.truncation_reason
+    return read
+
+
 @pytest.mark.parametrize("name,controller", [("fig4_compliance", None), ("force", "float"),
                                              ("fig3_step_coupled", None), ("fig1c_eq42", None)])
 def test_a_run_logged_by_the_writer_process_is_the_inline_file(tmp_path, name, controller):
@@ -179,13 +191,7 @@ def test_the_writer_outlives_a_killed_process_and_keeps_what_it_was_handed(tmp_p
     """)
     p = subprocess.run([sys.executable, "-c", script], timeout=60)
     assert p.returncode == -signal.SIGKILL
-    deadline = time.time() + 30
-    while True:
-        read = open_run(path)
-        if not read.truncated or time.time() > deadline:
-            break
-        time.sleep(0.05)
-    assert not read.truncated
+    read = _finished_by_the_writer(path)
     assert [m["v"] for _, _, m in read.messages()] == list(range(1000))
 
 
@@ -252,13 +258,7 @@ def test_an_exit_without_close_does_not_hang_and_the_writer_finishes_the_file(tm
         # no close(): the interpreter exits
     """)
     subprocess.run([sys.executable, "-c", script], timeout=60, check=True)
-    deadline = time.time() + 30
-    while True:
-        read = open_run(path)
-        if not read.truncated or time.time() > deadline:
-            break
-        time.sleep(0.05)
-    assert not read.truncated
+    read = _finished_by_the_writer(path)
     assert [m["v"] for _, _, m in read.messages()] == list(range(100))
 
 
