@@ -140,6 +140,9 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
         if not (given_dir_existed and pathlib.Path(out_dir).resolve() == pathlib.Path(run_dir).resolve()):
             with contextlib.suppress(OSError):
                 pathlib.Path(run_dir).rmdir()  # (only if empty)
+                if out_dir is None:  # and results/<name>/ and results/ if this made them (empty)
+                    pathlib.Path(run_dir).parent.rmdir()
+                    pathlib.Path(run_dir).parent.parent.rmdir()
         if interface is not None or channel is not None:  # the options chose the bus, not the spec
             exc = UserError(None, "/".join(o for o, v in (("--interface", interface), ("--channel", channel))
                                            if v is not None), exc.message)

@@ -298,4 +298,6 @@ def test_a_can_interface_that_is_not_there_is_a_clear_error(tmp_path, monkeypatc
         assert r.exit_code == 2, r.output
         assert f"--interface: could not open python-can interface '{iface}'" in r.output
         assert not (tmp_path / "o4").exists()
+    r = runner.invoke(app, ["run", str(bad)])  # the default results/<name>/<time>/: none of it is left
+    assert r.exit_code == 2, r.output
     assert not (tmp_path / "results").exists()
