@@ -26,6 +26,7 @@ from firmware_model.registers import IREF_Q, POS_BITS_PER_REV
 from . import __version__, schemas
 from .canbits import frame_bit_length, worst_case_bits
 from .canbus import TimedBus
+from .dbc import load_dbc
 from .derived import Resolved
 from .host import Host
 from .laws import FloatEq17, FloatEq42, FloatSign
@@ -173,6 +174,7 @@ class RunIO:
                                 channel=spec.can.channel, on_frame=self.on_frame)
         except Exception as exc:  # noqa: BLE001 (backends raise CanError, OSError, ValueError, ImportError, ...)
             raise BusUnavailable(spec.can.interface, spec.can.channel, exc) from exc
+        load_dbc()  # parsed once, before a log writer is forked: both processes need it
         try:
             log = self.log = open_log(mcap_path, chunk_size=spec.log.chunk_size, writer=writer)
         except BaseException:
