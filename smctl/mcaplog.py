@@ -610,18 +610,13 @@ class McapLogger:
         that order, all at one time; ``values`` holds the values of all their keys one after the
         other (each object is ``dict(zip(keys, its values))``, encoded as :func:`encode_json_fast`
         does). Same promises as :meth:`writer_for`."""
-        parts = []
-        pos = 0
-        for channel_id, keys in layout:
-            keys = tuple(keys)
-            parts.append((self.writer_for(channel_id), keys, pos, pos + len(keys)))
-            pos += len(keys)
-        parts = tuple(parts)
+        parts = tuple((self.writer_for(channel_id), tuple(keys)) for channel_id, keys in layout)
         dumps = _orjson_dumps
 
         def write(log_time_ns: int, values) -> None:
-            for w, keys, a, b in parts:
-                m = dict(zip(keys, values[a:b]))
+            it = iter(values)
+            for w, keys in parts:
+                m = dict(zip(keys, it))  # (zip stops at the end of keys: it takes len(keys) values)
                 try:  # encode_json_fast, inlined
                     out = dumps(m)
                     if b"null" in out:
