@@ -4,19 +4,19 @@
     python benchmarks/bench_can_list.py --messages 200000    # quicker
     python benchmarks/bench_can_list.py --keep /tmp/big.mcap # keep (or reuse) the synthetic file
 
-The file: a synthetic smctl-layout MCAP written with ``smctl.mcaplog.McapLogger`` (64 KiB zstd
+The file: a synthetic smctl-layout MCAP written with ``smctl.runlog.mcaplog.McapLogger`` (64 KiB zstd
 chunks, as a run writes them): the ``smctl.dbc`` attachment, metadata ``smctl.run`` with
 ``resolved`` (``bit_ns`` 1000, i.e. 1 Mbit/s, ``T_ns`` 1 ms) and ``t0_ns``, and ``--messages``
 ``/can/frames`` messages like a real run's (schema ``smctl.CanFrame``): a 1 ms host cycle of SYNC
 (0x080, no data, host), Setpoint (0x02C, host), Feedback (0x029, drive), CtrlState (0x02A, drive),
 plus a Heartbeat (0x021, drive) every 100 ms, 8-byte payloads drawn from a pool of 64 per ID,
-``bits`` from ``smctl.canbits.frame_bit_length`` and a random ``wait_ns`` (0..199 bit times);
+``bits`` from ``smctl.bus.bits.frame_bit_length`` and a random ``wait_ns`` (0..199 bit times);
 log time = completion time of the frame. Only ``/can/frames`` is in the file, so both sides
 decode exactly the same messages.
 
 Measured (REPEATS times each, best and median):
 
-* ``can list``: ``smctl.cancmd.can_list(open_can_run(path))``, the library function behind
+* ``can list``: ``smctl.analysis.can_traffic.can_list(open_can_run(path))``, the library function behind
   the command (open + summary/scan + one pass over the frames + per-ID aggregation);
 * bare: ``mcap.reader.make_reader(f).iter_messages()`` over the same file with ``json.loads`` of
   every payload (no aggregation at all).
@@ -42,11 +42,11 @@ from _common import best_median, machine_line, repeat, table  # noqa: E402
 
 from mcap.reader import make_reader  # noqa: E402
 
-from smctl import schemas  # noqa: E402
-from smctl.canbits import frame_bit_length  # noqa: E402
-from smctl.cancmd import can_list, open_can_run  # noqa: E402
-from smctl.dbc import dbc_text  # noqa: E402
-from smctl.mcaplog import McapLogger  # noqa: E402
+from smctl.runlog import schemas# noqa: E402
+from smctl.bus.bits import frame_bit_length  # noqa: E402
+from smctl.analysis.can_traffic import can_list, open_can_run  # noqa: E402
+from smctl.bus.dbc import dbc_text  # noqa: E402
+from smctl.runlog.mcaplog import McapLogger  # noqa: E402
 
 BIT_NS = 1000  # 1 Mbit/s
 CYCLE_NS = 1_000_000  # host cycle 1 ms

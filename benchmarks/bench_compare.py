@@ -4,7 +4,7 @@
     python benchmarks/bench_compare.py --messages 200000  # quicker
 
 A synthetic log in the smctl layout (docs/mcap-layout.md) is written with
-``smctl.mcaplog.McapLogger`` (64 KiB zstd chunks, the runner's defaults): ``/axis0/fixed`` and
+``smctl.runlog.mcaplog.McapLogger`` (64 KiB zstd chunks, the runner's defaults): ``/axis0/fixed`` and
 ``/axis0/float`` messages alternating at 1 kHz (half the messages each), shaped like the real ones
 (``t, error, sigma, iref, saturated`` plus the raw integers on the fixed topic; float values
 within a fraction of an LSB of the fixed ones) and an ``smctl.run`` metadata record (``lsb``,
@@ -14,7 +14,7 @@ Timed, REPEATS times each (best and median):
 
 * bare: ``mcap.reader.make_reader(f).iter_messages()`` over the whole file with
   ``json.loads(message.data)`` for every message (decode only, nothing computed);
-* compare: ``smctl.compare.shadow_compare(path)`` (open, read both topics, match by log time,
+* compare: ``smctl.analysis.compare.shadow_compare(path)`` (open, read both topics, match by log time,
   max/RMS/LSB/bits of every common signal, tolerance check).
 
 Requirement: compare at least half as fast as bare reading, i.e. time(compare) <= 2 x time(bare).
@@ -36,9 +36,9 @@ from _common import best_median, machine_line, repeat, table  # noqa: E402
 import numpy as np  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 
-from smctl import schemas  # noqa: E402
-from smctl.compare import shadow_compare  # noqa: E402
-from smctl.mcaplog import McapLogger  # noqa: E402
+from smctl.runlog import schemas# noqa: E402
+from smctl.analysis.compare import shadow_compare  # noqa: E402
+from smctl.runlog.mcaplog import McapLogger  # noqa: E402
 
 T_NS = 1_000_000
 T0_NS = 4_000_000

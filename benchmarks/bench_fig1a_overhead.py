@@ -4,11 +4,11 @@
     python benchmarks/bench_fig1a_overhead.py --profile  # also cProfile one end-to-end run
 
 Measured, each REPEATS times (wall best and median, CPU best), the memoised
-``smctl.canbits.frame_bit_length`` cleared before each end-to-end run (as in a fresh process):
+``smctl.bus.bits.frame_bit_length`` cleared before each end-to-end run (as in a fresh process):
 
 * end to end: ``smctl.runner.run`` on ``experiments/fig1a_sign_1us.yaml`` (500 000 ticks of the
   sign law at T = 1 us, 1 kHz host cycle over python-can's virtual bus, MCAP log every 100 ticks,
-  per-tick record, metrics), writing into a temporary directory; ``smctl.runcmd.prepare`` (spec
+  per-tick record, metrics), writing into a temporary directory; ``smctl.experiment.prepare`` (spec
   load and resolve) is not timed.
 * bare loop: the same firmware objects, built as the runner builds them: ``make_plant(spec)``,
   ``runner.SimHal`` itself (so the encoder/ADC quantisation is the runner's by construction) with
@@ -22,7 +22,7 @@ Requirement checked: end-to-end time <= 2 x bare loop time (wall, best against b
 ratio is printed beside it and is the steadier figure on a busy machine).
 
 An untimed check first runs the bare loop once with the runner's per-tick record and
-``smctl.metrics.compute`` and compares its metrics with an end-to-end run's: they must be
+``smctl.metrics.joint.compute`` and compares its metrics with an end-to-end run's: they must be
 identical, which shows the bare loop simulates exactly the same trajectory. That variant is also
 timed (row "bare + record + metrics"), which splits the overhead into "per-tick record +
 metrics" and "bus + logging + runner loop".
@@ -43,13 +43,13 @@ from _common import ROOT, best_median, contention_note, machine_line, repeat_wal
 
 from firmware_model import protocol as P  # noqa: E402
 from firmware_model.drive import DriveNode  # noqa: E402
-from smctl import runner  # noqa: E402
-from smctl.canbits import frame_bit_length  # noqa: E402
-from smctl.laws import FloatEq17, FloatEq42, FloatSign  # noqa: E402
-from smctl.metrics import compute  # noqa: E402
-from smctl.plants import make_plant  # noqa: E402
-from smctl.runcmd import prepare  # noqa: E402
-from smctl.runner import IREF_LSB, POS_LSB, SimHal, make_reference  # noqa: E402
+from smctl.sim import loop as runner# noqa: E402
+from smctl.bus.bits import frame_bit_length  # noqa: E402
+from smctl.shadow.joint import FloatEq17, FloatEq42, FloatSign  # noqa: E402
+from smctl.metrics.joint import compute  # noqa: E402
+from smctl.sim.plants import make_plant  # noqa: E402
+from smctl.experiment import prepare  # noqa: E402
+from smctl.sim.loop import IREF_LSB, POS_LSB, SimHal, make_reference  # noqa: E402
 
 SPEC = ROOT / "experiments" / "fig1a_sign_1us.yaml"
 LIMIT = 2.0

@@ -4,7 +4,7 @@ Requirement (issue 4): at least 10x faster than real time. Run: python benchmark
 
 Both log writers are measured, alternating, best of ``--repeats``: ``process`` (the default of
 ``smctl run`` on a machine with two CPUs: the log is encoded by a forked writer process,
-smctl.logproc) and ``inline`` (everything in the run's process, as a sweep point runs). The CPU
+smctl.runlog.writer_process) and ``inline`` (everything in the run's process, as a sweep point runs). The CPU
 seconds of the run's process and of the writer are given apart: their sum is the work, the
 wall time what a user waits.
 """
@@ -19,9 +19,9 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from smctl import runner  # noqa: E402
-from smctl.canbits import frame_bit_length  # noqa: E402
-from smctl.runcmd import prepare  # noqa: E402
+from smctl.sim import loop as runner# noqa: E402
+from smctl.bus.bits import frame_bit_length  # noqa: E402
+from smctl.experiment import prepare  # noqa: E402
 
 
 def _children_cpu():

@@ -6,10 +6,10 @@
 
 Spec: ``experiments/fig1c_eq42.yaml`` (law (42) on the fixed-point firmware, T = 1 ms, float
 shadow, 1 kHz host cycle: SYNC + Setpoint, drive answers Feedback + CtrlState, heartbeats at
-10 Hz, over python-can's virtual bus), loaded with ``smctl.spec.load_spec``, ``duration`` set to
+10 Hz, over python-can's virtual bus), loaded with ``smctl.spec.experiment.load_spec``, ``duration`` set to
 10 s (everything else kept: ``log.decimation`` 1 and ``log.decode`` on, i.e. every tick's plant,
 fixed and float law messages and every frame raw and DBC-decoded are logged), resolved with
-``smctl.derived.resolve`` and run with ``smctl.runner.run`` into a temporary directory, REPEATS
+``smctl.resolve.resolve`` and run with ``smctl.runner.run`` into a temporary directory, REPEATS
 times (``frame_bit_length``'s memo cleared before each run, as in a fresh process). Reported:
 simulated seconds / wall seconds (requirement: >= 10, i.e. 10x faster than real time; best and
 median run, and the same from CPU time, steadier on a busy machine), frames logged (``/can/frames`` messages in the MCAP summary, checked
@@ -35,10 +35,10 @@ from _common import ROOT, best_median, contention_note, machine_line, repeat_wal
 
 from mcap.reader import make_reader  # noqa: E402
 
-from smctl import runner  # noqa: E402
-from smctl.canbits import frame_bit_length  # noqa: E402
-from smctl.derived import resolve  # noqa: E402
-from smctl.spec import load_spec  # noqa: E402
+from smctl.sim import loop as runner# noqa: E402
+from smctl.bus.bits import frame_bit_length  # noqa: E402
+from smctl.resolve import resolve  # noqa: E402
+from smctl.spec.experiment import load_spec  # noqa: E402
 
 SPEC = ROOT / "experiments" / "fig1c_eq42.yaml"
 LIMIT = 10.0

@@ -10,7 +10,7 @@ The sweep: ``experiments/fig1c_eq42.yaml`` (law (42) on the fixed-point firmware
 500 ticks, full CAN traffic and full logging, as Fig. 1c) with ``controller.d`` on a 16-point grid
 from 500 to 1000 1/s; metrics late_error_max, reaching_time, fixed_float_max_lsb; the default
 overlay plots (phase.png, time.png) are drawn. Each measurement is a whole
-``smctl.sweep.run_sweep`` call as ``smctl sweep`` makes it (validation of every point, output
+``smctl.sweep.run.run_sweep`` call as ``smctl sweep`` makes it (validation of every point, output
 directory, executor, all points, sweep.csv, sweep.json, plots), into a fresh temporary directory.
 
 Measured in rounds (default 5, after one untimed warm-up round): each round runs every

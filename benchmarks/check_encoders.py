@@ -1,4 +1,4 @@
-"""Check that smctl.mcaplog.encode_json_fast gives the same values as the logger's JSON encoder.
+"""Check that smctl.runlog.mcaplog.encode_json_fast gives the same values as the logger's JSON encoder.
 
     python benchmarks/check_encoders.py
 
@@ -27,7 +27,7 @@ from _common import ROOT  # noqa: E402,F401
 
 import numpy as np  # noqa: E402
 
-from smctl.mcaplog import _encode_json, _orjson_dumps, encode_json_fast  # noqa: E402
+from smctl.runlog.mcaplog import _encode_json, _orjson_dumps, encode_json_fast  # noqa: E402
 
 
 def same(a, b):

@@ -1,4 +1,4 @@
-"""Check that smctl.mcaplog.McapLogger writes the same bytes as mcap's own Writer.
+"""Check that smctl.runlog.mcaplog.McapLogger writes the same bytes as mcap's own Writer.
 
     python benchmarks/check_mcap_writer.py
 
@@ -23,7 +23,7 @@ from _common import ROOT  # noqa: E402,F401
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer  # noqa: E402
 
-from smctl.mcaplog import McapLogger, _FlushThroughFile, _encode_json  # noqa: E402
+from smctl.runlog.mcaplog import McapLogger, _FlushThroughFile, _encode_json  # noqa: E402
 
 COMP = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -94,7 +94,7 @@ def write_mcap(path, ops, chunk_size, compression):
     w = Writer(stream, chunk_size=chunk_size, compression=COMP[compression], index_types=IndexType.ALL,
                repeat_channels=True, repeat_schemas=True, use_chunking=True, use_statistics=True,
                use_summary_offsets=True)
-    w.start(profile="smctl", library=f"smctl.mcaplog; {LIBRARY_IDENTIFIER}")
+    w.start(profile="smctl", library=f"smctl.runlog.mcaplog; {LIBRARY_IDENTIFIER}")
     schemas, ids, seq = {}, {}, {}
     for op in ops:
         if op[0] == "meta":

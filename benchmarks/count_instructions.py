@@ -27,8 +27,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 _CHILD = """
 import pathlib, sys, tempfile
 sys.path.insert(0, {root!r})
-from smctl import runner
-from smctl.runcmd import prepare
+from smctl.sim import loop as runner
+from smctl.experiment import prepare
 spec, text, res = prepare(pathlib.Path({spec!r}))
 if {run!r}:
     with tempfile.TemporaryDirectory() as d:

@@ -11,8 +11,8 @@ EXPERIMENTS = ROOT / "experiments"
 
 
 def _run(spec_path, out, controller=None):
-    from smctl import runner
-    from smctl.runcmd import prepare
+    from smctl.sim import loop as runner
+    from smctl.experiment import prepare
 
     spec, text, res = prepare(spec_path, controller)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from smctl.arm import Arm2, ArmModel
-from smctl.plants import ArmPlant, Wall
+from smctl.sim.plants.arm_model import Arm2, ArmModel
+from smctl.sim.plants import ArmPlant, Wall
 
 
 def _rk4_free(model, q, qd, h, n):

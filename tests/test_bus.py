@@ -2,9 +2,9 @@
 
 import json
 
-from smctl.canbits import frame_bit_length
-from smctl.canbus import TimedBus
-from smctl.mcaplog import open_run
+from smctl.bus.bits import frame_bit_length
+from smctl.bus.timed import TimedBus
+from smctl.runlog.mcaplog import open_run
 
 
 def _bus():
@@ -77,12 +77,12 @@ def test_frame_logging_fast_path_equals_the_dict_path(tmp_path):
     ID, an empty frame and two senders: same messages read back."""
     import random
 
-    from smctl.canbus import Frame, _Message
-    from smctl.dbc import load_dbc
-    from smctl.framelog import FrameLog
-    from smctl.mcaplog import McapLogger
-    from smctl.runcmd import prepare
-    from smctl.runner import RunIO
+    from smctl.bus.timed import Frame, _Message
+    from smctl.bus.dbc import load_dbc
+    from smctl.runlog.frames import FrameLog
+    from smctl.runlog.mcaplog import McapLogger
+    from smctl.experiment import prepare
+    from smctl.sim.loop import RunIO
 
     from conftest import EXPERIMENTS
 

@@ -1,4 +1,4 @@
-"""Tests for smctl.canbits (classic CAN 2.0 frame bit lengths).
+"""Tests for smctl.bus.bits (classic CAN 2.0 frame bit lengths).
 
 Expected values come from published facts (CRC catalogue check value,
 the Davis et al. 2007 worst-case bound), from hand-worked bit strings
@@ -15,7 +15,7 @@ import re
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from smctl.canbits import (
+from smctl.bus.bits import (
     IFS_BITS,
     crc15,
     frame_bit_length,

@@ -1,7 +1,7 @@
-"""``smctl can list/dump/stats/export`` and the python-can ``.mcap`` plugin (smctl.canlog).
+"""``smctl can list/dump/stats/export`` and the python-can ``.mcap`` plugin (smctl.runlog.can_plugin).
 
 Expected values come from the raw ``/can/frames`` messages read with mcap's own reader and
-``json.loads`` (not smctl.mcaplog), from cantools' and python-can's own parsers, or from the
+``json.loads`` (not smctl.runlog.mcaplog), from cantools' and python-can's own parsers, or from the
 definitions (can-utils' log format, the bus-time model of docs/mcap-layout.md).
 """
 
@@ -25,13 +25,13 @@ import typer
 from mcap.reader import NonSeekingReader, make_reader
 from typer.testing import CliRunner
 
-from smctl.cancmd import register
+from smctl.analysis.can_traffic import register
 
 runner = CliRunner()
 FRAMES = "/can/frames"
 # can-utils' candump -L line for a classic frame: (%010lu.%06lu) dev %03X#hex / %08X#hex / ...#R[dlc]
 CANDUMP_L = re.compile(r"^\((\d{10})\.(\d{6})\) can0 ([0-9A-F]{3}|[0-9A-F]{8})#(R[1-8]?|(?:[0-9A-F]{2})*)$")
-APP_CODE = ("import typer; from smctl.cancmd import register; app = typer.Typer(); "
+APP_CODE = ("import typer; from smctl.analysis.can_traffic import register; app = typer.Typer(); "
             "app.callback()(lambda: None); register(app); app()")
 
 
@@ -369,7 +369,7 @@ def test_export_unknown_suffix(app, run, tmp_path):
 def test_entry_points_and_logconvert(run, tmp_path):
     for group in ("can.io.message_reader", "can.io.message_writer"):
         eps = {ep.name: ep.value for ep in importlib.metadata.entry_points(group=group)}
-        assert eps.get(".mcap", "").startswith("smctl.canlog:")
+        assert eps.get(".mcap", "").startswith("smctl.runlog.can_plugin:")
     with can.LogReader(run["path"]) as reader:
         assert type(reader).__name__ == "McapReader"
         _compare_read_back(list(reader), run["frames"], True, 0.0)
@@ -387,8 +387,8 @@ def test_entry_points_and_logconvert(run, tmp_path):
 
 
 def test_mcap_writer_round_trip_and_special_frames(app, tmp_path):
-    from smctl.canbits import frame_bit_length
-    from smctl.dbc import load_dbc
+    from smctl.bus.bits import frame_bit_length
+    from smctl.bus.dbc import load_dbc
 
     db = load_dbc()  # a log written by McapWriter has no DBC attachment: the packaged one names it
     known = {m.frame_id for m in db.messages}

@@ -13,7 +13,7 @@ import yaml
 from typer.testing import CliRunner
 
 from smctl.cli import app
-from smctl.mcaplog import open_run
+from smctl.runlog.mcaplog import open_run
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXP = ROOT / "experiments"
@@ -213,7 +213,7 @@ def test_sigkill_of_an_inline_run_loses_at_most_the_open_chunk(tmp_path):
 
 
 def test_sigkill_of_the_run_leaves_the_log_finished_by_its_writer(tmp_path):
-    """The log writer process (smctl.logproc) outlives a SIGKILLed run: it applies what it was handed
+    """The log writer process (smctl.runlog.writer_process) outlives a SIGKILLed run: it applies what it was handed
     and finishes the file (summary, footer), so nothing is cut off."""
     p, out, mcap = _start_long_run(tmp_path)
     p.kill()
@@ -251,8 +251,8 @@ def test_ctrl_c_between_two_columns_of_a_tick_still_gives_metrics(tmp_path, monk
     the interrupted run's metrics use the complete ticks (found by the process-group Ctrl-C test)."""
     import array as _array
 
-    from smctl import runner as _runner
-    from smctl.runcmd import prepare
+    from smctl.sim import loop as _runner
+    from smctl.experiment import prepare
 
     calls = {"n": 0}
 

@@ -1,7 +1,7 @@
 """`smctl compare`: shadow comparison inside a run, and two runs against each other.
 
 Expected values are computed here from the raw messages, read with mcap's own reader and
-``json.loads`` (not smctl.mcaplog), never copied from a run.
+``json.loads`` (not smctl.runlog.mcaplog), never copied from a run.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ import typer
 from mcap.reader import make_reader
 from typer.testing import CliRunner
 
-from smctl import compare as cmp
-from smctl import schemas
+from smctl.analysis import compare as cmp
+from smctl.runlog import schemas
 from smctl.errors import UserError
-from smctl.mcaplog import McapLogger
+from smctl.runlog.mcaplog import McapLogger
 
 runner = CliRunner()
 

@@ -17,7 +17,7 @@ import cantools
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from smctl.dbc import Decoder, fast_decoder, load_dbc
+from smctl.bus.dbc import Decoder, fast_decoder, load_dbc
 
 DB = load_dbc()
 MESSAGES = list(DB.messages)

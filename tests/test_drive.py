@@ -376,7 +376,7 @@ def test_sync_sends_feedback_and_ctrl_state():
     assert flags == 0 and sat_count == 0
 
     # and the host decodes them with the DBC to the node's values in SI units
-    from smctl.dbc import load_dbc
+    from smctl.bus.dbc import load_dbc
 
     db = load_dbc()
     fb = db.decode_message(hal.sent[0][0], hal.sent[0][1])

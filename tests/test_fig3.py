@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from smctl.mcaplog import open_run
-from smctl.runcmd import execute, prepare
+from smctl.runlog.mcaplog import open_run
+from smctl.experiment import execute, prepare
 
 from conftest import EXPERIMENTS
 

@@ -1,4 +1,4 @@
-"""The log written by a second process (smctl.logproc): same file, errors raised in the run, and a
+"""The log written by a second process (smctl.runlog.writer_process): same file, errors raised in the run, and a
 writer that outlives a killed run."""
 
 import hashlib
@@ -14,10 +14,10 @@ import pytest
 import yaml
 
 from conftest import EXPERIMENTS, ROOT
-from smctl import runner
-from smctl.logproc import ProcessLog, can_fork_writer, open_log
-from smctl.mcaplog import McapLogger, open_run
-from smctl.runcmd import prepare
+from smctl.sim import loop as runner
+from smctl.runlog.writer_process import ProcessLog, can_fork_writer, open_log
+from smctl.runlog.mcaplog import McapLogger, open_run
+from smctl.experiment import prepare
 
 SCHEMA = {"type": "object", "properties": {"v": {"type": "number"}}}
 
@@ -64,7 +64,7 @@ def test_open_log_picks_the_writer(tmp_path):
 
 
 def test_auto_keeps_the_log_inline_on_one_cpu(tmp_path, monkeypatch):
-    from smctl import logproc
+    from smctl.runlog import writer_process as logproc
 
     monkeypatch.setattr(logproc.os, "sched_getaffinity", lambda pid: {0})
     assert not can_fork_writer()
@@ -154,7 +154,7 @@ def test_a_dead_writer_is_reported(tmp_path):
 
 def test_an_exception_in_the_run_still_finishes_the_log(tmp_path, monkeypatch):
     spec, text, res = prepare(EXPERIMENTS / "fig1c_eq42.yaml")
-    from smctl import plants
+    from smctl.sim import plants
 
     calls = {"n": 0}
     cls = type(plants.make_plant(spec))
@@ -181,7 +181,7 @@ def test_the_writer_outlives_a_killed_process_and_keeps_what_it_was_handed(tmp_p
     script = textwrap.dedent(f"""
         import os, signal, sys
         sys.path.insert(0, {str(ROOT)!r})
-        from smctl.logproc import ProcessLog
+        from smctl.runlog.writer_process import ProcessLog
         log = ProcessLog({str(path)!r})
         log.BATCH = 1  # each call handed over at once
         w = log.writer_for(log.channel("/a", "s.A", {SCHEMA!r}))
@@ -230,7 +230,8 @@ def test_no_writer_process_where_a_child_is_not_allowed():
 
 def test_a_sweep_point_logs_inline(tmp_path, monkeypatch):
     """Sweep points already fill the CPUs: they do not fork writers."""
-    from smctl import logproc, sweep
+    from smctl.runlog import writer_process as logproc
+    from smctl.sweep import run as sweep
 
     def refuse(*a, **k):
         raise AssertionError("a sweep point forked a log writer")
@@ -249,7 +250,7 @@ def test_an_exit_without_close_does_not_hang_and_the_writer_finishes_the_file(tm
     script = textwrap.dedent(f"""
         import sys
         sys.path.insert(0, {str(ROOT)!r})
-        from smctl.logproc import ProcessLog
+        from smctl.runlog.writer_process import ProcessLog
         log = ProcessLog({str(path)!r})
         log.BATCH = 1
         w = log.writer_for(log.channel("/a", "s.A", {SCHEMA!r}))
@@ -334,7 +335,7 @@ def test_writing_after_close_is_an_error(tmp_path):
 def test_an_interrupted_work_space_run_has_its_metrics_and_log(tmp_path, monkeypatch, writer):
     """Ctrl-C in the middle of a Fig. 4 run: the shadow's record comes back from the writer and is
     cut to the ticks the run completed."""
-    from smctl import plants
+    from smctl.sim import plants
 
     calls = {"n": 0}
     orig = plants.ArmPlant.advance
@@ -373,7 +374,7 @@ def test_ctrl_c_while_the_writer_starts_leaves_nothing_behind(tmp_path, monkeypa
 
 def test_ctrl_c_while_a_finished_run_writes_its_end_is_ignored(tmp_path, monkeypatch):
     """The run is complete: its metrics, result and the finished log are kept."""
-    from smctl import wsrun
+    from smctl.sim import wsrun
 
     real = wsrun.compute_ws
 

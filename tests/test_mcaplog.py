@@ -1,6 +1,6 @@
-"""Tests for smctl.mcaplog: writer, reader, truncation recovery and SIGKILL durability.
+"""Tests for smctl.runlog.mcaplog: writer, reader, truncation recovery and SIGKILL durability.
 
-Expected values are computed here independently of smctl.mcaplog: message lists
+Expected values are computed here independently of smctl.runlog.mcaplog: message lists
 are built by the test, and file structure (chunk offsets, message counts per
 chunk, metadata/attachment record positions) is read with the mcap library's own
 reader from the complete file.
@@ -29,7 +29,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from smctl.mcaplog import McapLogger, RunLog, RunLogError, open_run  # noqa: E402
+from smctl.runlog.mcaplog import McapLogger, RunLog, RunLogError, open_run  # noqa: E402
 
 CHILD = pathlib.Path(__file__).with_name("_mcap_writer_child.py")
 

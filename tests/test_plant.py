@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from smctl.laws import FloatEq17
-from smctl.plants import PaperLoad, SecondOrderPlant
+from smctl.shadow.joint import FloatEq17
+from smctl.sim.plants import PaperLoad, SecondOrderPlant
 
 
 def _closed_form(t, u, x1_0, x2_0, gain, i0, amp, w, ts, t_start):

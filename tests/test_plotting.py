@@ -12,7 +12,8 @@ import typer
 from mcap.reader import make_reader
 from typer.testing import CliRunner
 
-from smctl import plotting, schemas
+from smctl.analysis import plot as plotting
+from smctl.runlog import schemas
 from smctl.errors import UserError
 
 from test_compare import write_synthetic
@@ -191,7 +192,7 @@ def _short_run(tmp_path_factory, name, edit):
     """A real run of experiments/<name>.yaml, its spec dict edited by ``edit`` (shorter): its directory."""
     import yaml
 
-    from smctl.runcmd import execute, prepare_data
+    from smctl.experiment import execute, prepare_data
 
     data = yaml.safe_load((ROOT / "experiments" / f"{name}.yaml").read_text())
     edit(data)

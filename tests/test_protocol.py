@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from firmware_model import protocol as P
-from smctl.dbc import Decoder, load_dbc
+from smctl.bus.dbc import Decoder, load_dbc
 
 AXES = (0, 1, 2)
 

@@ -18,9 +18,9 @@ import yaml
 from typer.testing import CliRunner
 
 from smctl.errors import UserError
-from smctl.mcaplog import open_run
-from smctl.sweep import register, run_sweep
-from smctl.sweepspec import LYAPUNOV_METRICS, RUN_METRICS, load_sweep
+from smctl.runlog.mcaplog import open_run
+from smctl.sweep.run import register, run_sweep
+from smctl.spec.sweep import LYAPUNOV_METRICS, RUN_METRICS, load_sweep
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXP = ROOT / "experiments"
@@ -110,7 +110,7 @@ def test_a_point_changes_one_place_even_under_yaml_aliases():
     # keeps them shared: changing axes.1.controller.d must not change axes 0 and 2
     loaded = yaml.safe_load("a: &c {d: 800.0}\nb: *c\n")
     assert loaded["a"] is loaded["b"]
-    from smctl.sweepspec import plain_copy, set_path
+    from smctl.spec.sweep import plain_copy, set_path
 
     data = plain_copy(loaded)
     set_path(data, ["a", "d"], 123.0)
@@ -227,7 +227,7 @@ def test_missing_dask_is_a_user_error(tmp_path, monkeypatch):
 def test_scheduler_failure_leaves_no_process(tmp_path, monkeypatch):
     """A dask client that cannot be made (unreachable scheduler) after the local plot processes were
     forked: a user error, nothing written, and no process left behind."""
-    import smctl.sweep as sweep_mod
+    import smctl.sweep.run as sweep_mod
 
     def unreachable(address):
         raise UserError(None, "--scheduler", f"cannot connect to {address!r}")
@@ -321,7 +321,7 @@ def test_ctrl_c_cancels_pending_points_keeps_finished_ones_and_exits_130(tmp_pat
           "parameters": {"controller.d": {"start": 400, "stop": 900, "num": 8}}, "metrics": ["reaching_time"]}
     spec = _write(tmp_path, sw)
     out = tmp_path / "o"
-    code = ("import sys, typer; from smctl.sweep import register; app = typer.Typer(); register(app)\n"
+    code = ("import sys, typer; from smctl.sweep.run import register; app = typer.Typer(); register(app)\n"
             "@app.callback()\ndef m(): pass\n"
             "try:\n    app()\nexcept KeyboardInterrupt:\n    sys.exit(130)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))

@@ -14,7 +14,7 @@ import pytest
 
 from firmware_model.laws import LawState
 from firmware_model.params import IREF_LSB, POS_LSB, Design, compile_design
-from smctl.laws import FloatEq17, FloatEq42
+from smctl.shadow.joint import FloatEq17, FloatEq42
 
 T, C, D, G = 1e-3, 10.0, 300.0, 4.0
 

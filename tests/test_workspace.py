@@ -9,9 +9,9 @@ import pytest
 import yaml
 
 from firmware_model.trig import cos_q30, sin_q30
-from smctl.mcaplog import open_run
-from smctl.runcmd import execute, prepare, prepare_data
-from smctl.wslaws import FloatWorkspace2
+from smctl.runlog.mcaplog import open_run
+from smctl.experiment import execute, prepare, prepare_data
+from smctl.shadow.workspace import FloatWorkspace2
 
 from conftest import EXPERIMENTS
 
@@ -173,7 +173,7 @@ def test_fixed_and_float_agree_within_the_stated_bound(fig4):
 
 def test_compare_reports_work_space_units(fig4):
     """smctl compare on a work-space run: the tip's errors are in m, not rad as on a joint axis."""
-    from smctl.compare import compare_runs, shadow_compare
+    from smctl.analysis.compare import compare_runs, shadow_compare
 
     summary, out = fig4
     units = {(s.axis, s.signal): s.unit for s in shadow_compare(out).signals}
@@ -213,8 +213,8 @@ def test_workspace_tracking_law_theory_linear_zone():
     from firmware_model.protocol import STATE_RUN, WS_TRACKING
     from firmware_model.registers import WS_POS_Q
     from firmware_model.workspace import WorkspaceNode
-    from smctl.arm import Arm2
-    from smctl.plants import ArmPlant
+    from smctl.sim.plants.arm_model import Arm2
+    from smctl.sim.plants import ArmPlant
 
     q0 = [2.0794931686378844, -1.2661036727794988]
     model = Arm2([1.0, 1.0], [0.5, 1.0], [0.02, 0.02], g0=0.0)  # no gravity: the loop alone
@@ -250,7 +250,7 @@ def test_workspace_tracking_law_theory_linear_zone():
 
 def test_mode_change_arrives_over_can(tmp_path):
     """A scheduled mode change travels in WsCommand frames; the node switches when it latches it."""
-    from smctl.runcmd import prepare_data
+    from smctl.experiment import prepare_data
 
     data = yaml.safe_load((EXPERIMENTS / "force.yaml").read_text())
     y = data["workspace"]["directions"][1]

@@ -31,8 +31,8 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import UserError
-from .mcaplog import RunLog, RunLogError, open_run
+from smctl.errors import UserError
+from smctl.runlog.mcaplog import RunLog, RunLogError, open_run
 
 __all__ = [
     "ShadowReport",

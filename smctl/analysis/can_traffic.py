@@ -11,7 +11,7 @@ a warning on stderr says where it was cut short (``RunLog.truncated_at``).
 Frames come from ``/can/frames``; message names from the DBC attached to the
 log (``smctl.dbc``), else the packaged one; the bit time from metadata
 ``smctl.run`` -> ``resolved`` -> ``bit_ns`` (or ``smctl.can`` -> ``bit_ns`` for a
-log written by :class:`smctl.canlog.McapWriter` with ``bitrate=``).
+log written by :class:`smctl.runlog.can_plugin.McapWriter` with ``bitrate=``).
 
 Definitions used throughout
 ---------------------------
@@ -43,9 +43,9 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple
 
-from .canlog import FRAMES_TOPIC, bit_ns_of, frame_message
-from .errors import UserError
-from .mcaplog import RunLog, RunLogError, open_run
+from smctl.runlog.can_plugin import FRAMES_TOPIC, bit_ns_of, frame_message
+from smctl.errors import UserError
+from smctl.runlog.mcaplog import RunLog, RunLogError, open_run
 
 __all__ = [
     "CanRun", "open_can_run", "parse_can_id", "seconds_to_ns",
@@ -127,7 +127,7 @@ def open_can_run(run) -> CanRun:
 def _load_db(attachments: Dict[str, bytes], path, notes):
     import cantools
 
-    from .dbc import DBC_NAME, load_dbc
+    from smctl.bus.dbc import DBC_NAME, load_dbc
 
     data = attachments.get(DBC_NAME)
     if data is not None:
@@ -390,7 +390,7 @@ class SignalText:
     """
 
     def __init__(self, db):
-        from .dbc import Decoder
+        from smctl.bus.dbc import Decoder
 
         self.decoder = Decoder(db)
         self.by_id = {m.frame_id: m for m in db.messages}

@@ -13,7 +13,7 @@ from typing import Annotated, Literal, Optional, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from .errors import UserError
+from smctl.errors import UserError
 
 
 class _Strict(BaseModel):

@@ -1,4 +1,4 @@
-"""Writes smctl/data/smctl.dbc from the protocol's frame layout: ``python -m smctl.dbcgen``.
+"""Writes smctl/bus/data/smctl.dbc from the protocol's frame layout: ``python -m smctl.bus.dbcgen``.
 
 The DBC is the contract users' CAN tools read; this generator keeps its comments and scaling in
 one place. tests/test_protocol.py checks the shipped file against the firmware's struct packing.

@@ -7,10 +7,10 @@ import json
 import os
 import pathlib
 
-from .derived import resolve
-from .errors import UserError
-from .metrics import evaluate
-from .spec import load_spec
+from smctl.resolve import resolve
+from smctl.errors import UserError
+from smctl.metrics.joint import evaluate
+from smctl.spec.experiment import load_spec
 
 
 def prepare(spec_path, controller=None):
@@ -24,7 +24,7 @@ def prepare_data(data: dict, label: str, controller=None):
     """Like :func:`prepare` for a spec given as a dict (sweeps); ``label`` names it in messages."""
     import yaml
 
-    from .spec import parse_spec
+    from smctl.spec.experiment import parse_spec
 
     spec = parse_spec(data, label)
     if spec.name is None:
@@ -36,12 +36,12 @@ def prepare_data(data: dict, label: str, controller=None):
 def execute(spec, text, res, run_dir, plot=False, progress=None, writer="auto"):
     """Run a prepared spec into ``run_dir`` (must exist): run.mcap, summary.json (and plot.png).
 
-    ``writer``: where the log is encoded (:func:`smctl.logproc.open_log`). Returns the summary dict
+    ``writer``: where the log is encoded (:func:`smctl.runlog.writer_process.open_log`). Returns the summary dict
     (``status``, ``metrics``, ``assertions``, ...). Raises nothing for a failed or interrupted
     run: the summary says so; UserError if the spec's CAN interface cannot be opened (then
     nothing is written).
     """
-    from . import runner
+    from smctl.sim import loop as runner
 
     try:
         result = runner.run(res, pathlib.Path(run_dir) / "run.mcap", text, progress=progress, writer=writer)
@@ -50,7 +50,7 @@ def execute(spec, text, res, run_dir, plot=False, progress=None, writer="auto"):
     assertions = evaluate_all(spec, result.metrics) if result.status == "ok" else []
     summary = write_summary(run_dir, spec, res, result, assertions)
     if plot and result.status != "failed":
-        from .plotting import plot_run
+        from smctl.analysis.plot import plot_run
 
         plot_run(run_dir, pathlib.Path(run_dir) / "plot.png")
     return summary
@@ -60,7 +60,7 @@ def evaluate_all(spec, metrics):
     """The spec's assertions: top level on axis 0's metrics (and the bus), axes[i].assertions on axis i;
     for a work-space run, workspace.assertions on the work-space metrics."""
     if spec.workspace is not None:
-        from .wsmetrics import evaluate_ws
+        from smctl.metrics.workspace import evaluate_ws
 
         return evaluate_ws(spec.workspace.assertions, metrics)
     results = evaluate(spec.assertions, metrics)

@@ -629,7 +629,7 @@ class McapLogger:
 
     def bind(self, factory, args, methods, results=()):
         """The methods named ``methods``, then those named ``results``, of ``factory(self, *args)``,
-        an object that writes to this log. (The logger of :mod:`smctl.logproc` builds it in its
+        an object that writes to this log. (The logger of :mod:`smctl.runlog.writer_process` builds it in its
         writer process instead: there ``methods`` are queued and return nothing, ``results`` wait
         for their return value.)"""
         obj = factory(self, *args)

@@ -1,16 +1,16 @@
 """The CAN topics of a run log: ``/can/frames`` and ``/can/decoded/<Message>``, from frames' fields.
 
-:class:`FrameLog` lives beside the :class:`~smctl.mcaplog.McapLogger` it writes to: in the run's
-process, or in the log-writer process (:mod:`smctl.logproc`), which then does this encoding
+:class:`FrameLog` lives beside the :class:`~smctl.runlog.mcaplog.McapLogger` it writes to: in the run's
+process, or in the log-writer process (:mod:`smctl.runlog.writer_process`), which then does this encoding
 while the run goes on. It is given plain values (times, ids, bytes, strings), never python-can
 objects, so that both places give the same bytes.
 """
 
 from __future__ import annotations
 
-from . import schemas
-from .dbc import Decoder, dbc_text, fast_decoder, load_dbc
-from .mcaplog import _encode_json, encode_json_fast
+from smctl.runlog import schemas
+from smctl.bus.dbc import Decoder, dbc_text, fast_decoder, load_dbc
+from smctl.runlog.mcaplog import _encode_json, encode_json_fast
 
 
 class FrameLog:

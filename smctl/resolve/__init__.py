@@ -12,9 +12,9 @@ from firmware_model import protocol as P
 from firmware_model.registers import POS_BITS_PER_REV, WS_CAN_POS_Q
 from firmware_model.params import CompileError, Compiled, Design, compile_design
 
-from .canbits import worst_case_bits
-from .errors import UserError
-from .spec import Spec
+from smctl.bus.bits import worst_case_bits
+from smctl.errors import UserError
+from smctl.spec.experiment import Spec
 
 NS = 1_000_000_000
 
@@ -125,7 +125,7 @@ def nominal_gains(spec: Spec) -> list[float]:
     p = spec.plant
     if p.kind == "second_order":
         return [p.gain]
-    from .arm import ArmModel, solve
+    from smctl.sim.plants.arm_model import ArmModel, solve
 
     model = ArmModel([l.length for l in p.links], [l.mass for l in p.links], p.rotor_inertia, p.gravity)
     M = model.mass_matrix(p.initial_position)
@@ -281,7 +281,7 @@ def resolve(spec: Spec, file, runs_on: str | None = None) -> Resolved:
 
 def nominal_mass_matrix(spec: Spec):
     """M_n of the work-space controller: the nominal model's inertia at the initial pose (2x2)."""
-    from .arm import Arm2
+    from smctl.sim.plants.arm_model import Arm2
 
     p = spec.plant
     ws = spec.workspace.controller

@@ -23,17 +23,18 @@ from dataclasses import dataclass, field
 from firmware_model.drive import DriveNode
 from firmware_model.registers import IREF_Q, POS_BITS_PER_REV
 
-from . import __version__, schemas
-from .canbits import frame_bit_length, worst_case_bits
-from .canbus import TimedBus
-from .dbc import load_dbc
-from .derived import Resolved
-from .host import Host
-from .laws import FloatEq17, FloatEq42, FloatSign
-from .framelog import FrameLog
-from .logproc import open_log, sigint_ignored
-from .metrics import compute
-from .plants import make_plant
+from smctl import __version__
+from smctl.runlog import schemas
+from smctl.bus.bits import frame_bit_length, worst_case_bits
+from smctl.bus.timed import TimedBus
+from smctl.bus.dbc import load_dbc
+from smctl.resolve import Resolved
+from smctl.sim.host import Host
+from smctl.shadow.joint import FloatEq17, FloatEq42, FloatSign
+from smctl.runlog.frames import FrameLog
+from smctl.runlog.writer_process import open_log, sigint_ignored
+from smctl.metrics.joint import compute
+from smctl.sim.plants import make_plant
 
 POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
 IREF_LSB = 2.0**-IREF_Q
@@ -162,11 +163,11 @@ class BusUnavailable(Exception):
 class RunIO:
     """The run's log (with the CAN topics) and the timed bus whose frames it logs.
 
-    ``writer``: where the log is encoded and written (:func:`smctl.logproc.open_log`: "auto",
+    ``writer``: where the log is encoded and written (:func:`smctl.runlog.writer_process.open_log`: "auto",
     "process" or "inline"); the file is the same either way.
     """
 
-    from .canbus import _Message
+    from smctl.bus.timed import _Message
 
     def __init__(self, spec, mcap_path, writer="auto"):
         try:  # the bus first: if it cannot be opened, nothing is written
@@ -366,7 +367,7 @@ def run(res: Resolved, mcap_path, spec_text: str, progress: bool | None = None, 
     io = RunIO(res.spec, mcap_path, writer)
     try:
         if res.spec.workspace is not None:
-            from .wsrun import run_workspace
+            from smctl.sim.wsrun import run_workspace
 
             return run_workspace(res, io, spec_text, progress, wall0)
         return _run_axes(res, io, spec_text, progress, wall0)

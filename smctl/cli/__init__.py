@@ -13,7 +13,7 @@ from typing import Optional
 import typer
 from rich.console import Console
 
-from .errors import UserError
+from smctl.errors import UserError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="A lab for chattering-free sliding-mode drive firmware (Sabanovic, Jezernik, Wada).")
@@ -46,7 +46,7 @@ def _is_sweep_file(path: pathlib.Path) -> bool:
 def _validate_sweep(path: pathlib.Path, controller):
     from rich.table import Table
 
-    from .sweepspec import load_sweep
+    from smctl.spec.sweep import load_sweep
 
     try:
         sw = load_sweep(path, controller)
@@ -70,7 +70,7 @@ def validate(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAM
     A sweep spec is validated point by point."""
     from rich.table import Table
 
-    from .runcmd import prepare, validate_report
+    from smctl.experiment import prepare, validate_report
 
     if _is_sweep_file(spec):
         return _validate_sweep(spec, controller.value if controller else None)
@@ -89,7 +89,7 @@ def validate(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAM
 
 def _log_writer():
     """Where the run's log is encoded: $SMCTL_LOG_WRITER (process, inline or auto; default auto)."""
-    from .logproc import WRITER_ENV, WRITERS
+    from smctl.runlog.writer_process import WRITER_ENV, WRITERS
 
     raw = os.environ.get(WRITER_ENV, "")
     value = raw.strip().lower() or "auto"
@@ -111,7 +111,7 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
     The log is encoded by a second process where two CPUs are there; SMCTL_LOG_WRITER=inline keeps
     it in this one (the file is the same).
     """
-    from .runcmd import execute, exit_code, out_dir_for, prepare, print_summary
+    from smctl.experiment import execute, exit_code, out_dir_for, prepare, print_summary
 
     if _is_sweep_file(spec):
         _fail(UserError(spec, "base", "expected an experiment spec; this is a sweep spec (it has base: and no "
@@ -122,7 +122,7 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
     except UserError as exc:
         _fail(exc)
     if interface is not None:
-        from .spec import check_interface
+        from smctl.spec.experiment import check_interface
 
         try:
             s.can.interface = check_interface(interface)
@@ -160,16 +160,16 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
 
 
 def _register_subcommands():
-    from .compare import register as register_compare
-    from .plotting import register as register_plot
+    from smctl.analysis.compare import register as register_compare
+    from smctl.analysis.plot import register as register_plot
 
-    from .sweep import register as register_sweep
+    from smctl.sweep.run import register as register_sweep
 
     register_compare(app)
     register_plot(app)
     register_sweep(app)
     try:
-        from .cancmd import register as register_can
+        from smctl.analysis.can_traffic import register as register_can
     except ImportError:  # pragma: no cover - during development only
         return
     register_can(app)

@@ -10,7 +10,7 @@ A sweep names a base experiment and says which of its fields change from point t
 
 Everything is checked by :func:`load_sweep` before anything runs or is written: unknown keys,
 unknown spec paths, unknown metric names, expressions, and every expanded point as a full
-experiment spec (:func:`smctl.runcmd.prepare_data`). A problem is a :class:`~smctl.errors.UserError`
+experiment spec (:func:`smctl.experiment.prepare_data`). A problem is a :class:`~smctl.errors.UserError`
 naming the file, the field (for a point: the point, its values and the spec field) and what was
 expected. See docs/sweeps.md.
 """
@@ -31,8 +31,8 @@ from typing import Any, Dict, List, Literal, Optional
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import UserError
-from .spec import Spec, _explain, _loc, read_yaml_file
+from smctl.errors import UserError
+from smctl.spec.experiment import Spec, _explain, _loc, read_yaml_file
 
 # Scalar metrics of one run that smctl/runner.py adds to smctl/metrics.py's ``compute``, and those
 # compute returns beyond the ones metrics.py's docstring defines (``* ``name``: ...``) and its
@@ -47,7 +47,7 @@ def run_metric_names() -> tuple:
     """Metric names of one run, from smctl/metrics.py (its documented definitions and assertion table)."""
     import re
 
-    from . import metrics as M
+    from smctl.metrics import joint as M
 
     names = re.findall(r"^\* ``(\w+)``", M.__doc__ or "", flags=re.M)
     names += [metric for metric, _kind in getattr(M, "_CHECKS", {}).values()]
@@ -621,7 +621,7 @@ def load_sweep(path, controller=None) -> Sweep:
                   needs_v=needs_v, needs_trace=overlay)
 
     # ---- every point as a full experiment spec, validated now
-    from .runcmd import prepare_data
+    from smctl.experiment import prepare_data
 
     base_overridden = plain_copy(base)
     def put(d, keys, v, where):

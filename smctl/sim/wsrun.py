@@ -1,7 +1,7 @@
 """A run of the two-axis work-space controller (Fig. 4): one controller node for both joints.
 
 Same structure as :func:`smctl.runner.run` (RunIO for log and bus, SYNC-aligned ticks), with the
-work-space node of ``firmware_model.workspace`` and the float reference ``smctl.wslaws``. Axis
+work-space node of ``firmware_model.workspace`` and the float reference ``smctl.shadow.workspace``. Axis
 topics are per work-space direction: ``/axis0`` is x, ``/axis1`` is y; each carries that
 direction's position, error, sigma and force, and the current of the joint with the same index.
 """
@@ -17,15 +17,15 @@ from firmware_model import protocol as P
 from firmware_model.registers import FORCE_LSB_BITS, IREF_Q, POS_BITS_PER_REV, WS_CAN_POS_Q, WS_POS_Q
 from firmware_model.workspace import WorkspaceNode
 
-from . import schemas
-from .dbc import load_dbc
-from .host import send_parameters
-from .derived import nominal_force, nominal_mass_matrix, ws_manifold_slopes
-from .plants import make_plant
-from .runner import EventPump, RunResult, _Progress, make_reference
-from .wsmetrics import compute_ws
-from .logproc import sigint_ignored
-from .wslaws import FloatWorkspace2
+from smctl.runlog import schemas
+from smctl.bus.dbc import load_dbc
+from smctl.sim.host import send_parameters
+from smctl.resolve import nominal_force, nominal_mass_matrix, ws_manifold_slopes
+from smctl.sim.plants import make_plant
+from smctl.sim.loop import EventPump, RunResult, _Progress, make_reference
+from smctl.metrics.workspace import compute_ws
+from smctl.runlog.writer_process import sigint_ignored
+from smctl.shadow.workspace import FloatWorkspace2
 
 POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
 IREF_LSB = 2.0**-IREF_Q
@@ -213,7 +213,7 @@ class WsHost:
 
 
 def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
-    """The work-space run on ``io`` (a :class:`~smctl.runner.RunIO`), started at ``wall0``."""
+    """The work-space run on ``io`` (a :class:`~smctl.sim.loop.RunIO`), started at ``wall0``."""
     spec = res.spec
     ws = spec.workspace
     wc = ws.controller

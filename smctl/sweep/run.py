@@ -1,6 +1,6 @@
 """`smctl sweep`: fan the points of a sweep spec out over a ``concurrent.futures`` executor.
 
-Flow: :func:`smctl.sweepspec.load_sweep` validates the sweep and every point (nothing is written
+Flow: :func:`smctl.spec.sweep.load_sweep` validates the sweep and every point (nothing is written
 before that); the output directory ``results/<sweep>/<UTC time>/`` (or ``--out``) is created; each
 point runs in ``point_NNN/`` exactly as ``smctl run`` would write it (run.mcap, summary.json),
 through :func:`run_point` on the executor: a local :class:`~concurrent.futures.ProcessPoolExecutor`
@@ -42,8 +42,8 @@ from typing import Optional
 
 import typer
 
-from .errors import UserError
-from .sweepplot import OVERLAY_JOBS
+from smctl.errors import UserError
+from smctl.sweep.plots import OVERLAY_JOBS
 
 TRACE_MAX = 4000  # samples per point returned for the overlay plots
 
@@ -97,7 +97,7 @@ def lyapunov_metrics(t, sigma, start, end, end_fraction):
 
 
 def _read_plant(run_dir):
-    from .mcaplog import open_run
+    from smctl.runlog.mcaplog import open_run
 
     t, pos, vel, ref, sig = [], [], [], [], []
     for _topic, _ns, m in open_run(run_dir).messages(["/axis0/plant"]):
@@ -121,7 +121,7 @@ def run_point(task: dict) -> dict:
     run_dir = pathlib.Path(task["run_dir"])
     main = _IN_POOL and threading.current_thread() is threading.main_thread()
     try:
-        from .runcmd import execute, prepare_data
+        from smctl.experiment import execute, prepare_data
 
         spec, text, res = prepare_data(task["data"], task["label"], task["controller"])
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -182,14 +182,17 @@ def _preload(plots=False):
     """Import what a point (and the plots) need, so that forked workers start with it."""
     import numpy  # noqa: F401
 
-    from . import mcaplog, metrics, runcmd, runner  # noqa: F401
+    from smctl.runlog import mcaplog
+    from smctl.metrics import joint as metrics
+    from smctl import experiment as runcmd
+    from smctl.sim import loop as runner# noqa: F401
 
     if plots:
         import matplotlib.backends.backend_agg  # noqa: F401
         import matplotlib.figure  # noqa: F401
 
 
-_PRELOAD = ["smctl.sweep", "smctl.runner", "smctl.runcmd", "smctl.mcaplog", "numpy"]
+_PRELOAD = ["smctl.sweep.run", "smctl.sim.loop", "smctl.experiment", "smctl.runlog.mcaplog", "numpy"]
 _PRELOAD_PLOTS = ["matplotlib.figure", "matplotlib.backends.backend_agg"]
 
 
@@ -336,8 +339,8 @@ def _collect(futures, results, bar, sweep, timeout=None):
 def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = None, out=None,
               progress: Optional[bool] = None, plots: bool = True) -> SweepResult:
     """Validate, run and report a sweep. Raises UserError (nothing written) for bad input."""
-    from .runcmd import out_dir_for
-    from .sweepspec import load_sweep
+    from smctl.experiment import out_dir_for
+    from smctl.spec.sweep import load_sweep
 
     wall0 = time.perf_counter()
     sweep = load_sweep(path)
@@ -612,7 +615,7 @@ def _report(sweep, out_dir, results, interrupted, desc, wall0, plots, plot_pool=
         assertions = check(sweep, rows)
     spr = spread(rows, sweep.metrics)
     if plots:
-        from . import sweepplot
+        from smctl.sweep import plots as sweepplot
 
         traces = {i: r.get("trace") for i, r in results.items() if r.get("trace")}
         jobs = sweepplot.overlay_jobs(sweep, rows, traces) if sweep.needs_trace and traces else []

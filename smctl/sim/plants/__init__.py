@@ -130,7 +130,7 @@ class Wall:
 
 
 class ArmPlant:
-    """An arm (smctl.arm) driven by joint currents: ``tau_j = KT_j i_j``; contact walls; mass changes.
+    """An arm (smctl.sim.plants.arm_model) driven by joint currents: ``tau_j = KT_j i_j``; contact walls; mass changes.
 
     Mass changes take effect at the first control tick at or after their time. ``advance`` replaces
     ``q``, ``qd``, ``cur``, ``force``, ``tip`` and ``tip_velocity`` with new objects rather than
@@ -299,7 +299,7 @@ def make_plant(spec):
     p = spec.plant
     if p.kind == "second_order":
         return SecondOrderPlant(p.gain, make_load(p.load), p.initial_position, p.initial_velocity, p.integration_step)
-    from .arm import Arm2, ArmModel
+    from smctl.sim.plants.arm_model import Arm2, ArmModel
 
     cls = Arm2 if len(p.links) == 2 else ArmModel
     model = cls([l.length for l in p.links], [l.mass for l in p.links], p.rotor_inertia, p.gravity)

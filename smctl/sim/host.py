@@ -15,7 +15,7 @@ import math
 from firmware_model import protocol as P
 from firmware_model.registers import POS_BITS_PER_REV
 
-from .dbc import load_dbc
+from smctl.bus.dbc import load_dbc
 
 POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
 

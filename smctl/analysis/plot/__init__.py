@@ -38,7 +38,7 @@ from typing import Dict, Iterable, List, Optional, Tuple
 
 import numpy as np
 
-from .compare import (
+from smctl.analysis.compare import (
     Run,
     _split_signals,
     available_signals,
@@ -48,7 +48,7 @@ from .compare import (
     read_columns,
     unit_of,
 )
-from .errors import UserError
+from smctl.errors import UserError
 
 __all__ = ["plot_run", "register", "default_output", "layout_of", "LAYOUTS"]
 

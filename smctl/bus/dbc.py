@@ -13,7 +13,7 @@ DBC_NAME = "smctl.dbc"
 
 
 def dbc_text() -> str:
-    return importlib.resources.files("smctl").joinpath("data", DBC_NAME).read_text()
+    return importlib.resources.files("smctl.bus").joinpath("data", DBC_NAME).read_text()
 
 
 @functools.lru_cache(maxsize=1)

@@ -3,7 +3,7 @@
 Each node (host, drive) has its own python-can ``Bus`` on one channel (``interface="virtual"``
 by default). A frame queued by a node waits until the bus is idle; when several wait, the lowest
 ID wins arbitration (as the wired-AND of the ID bits would decide); the frame then occupies the
-bus for its exact bit count (:mod:`smctl.canbits`: stuffing, CRC-15, intermission) and is sent
+bus for its exact bit count (:mod:`smctl.bus.bits`: stuffing, CRC-15, intermission) and is sent
 through python-can at its completion time, with that time as its timestamp. Receivers read it
 from their own python-can bus and their handlers run at the completion time.
 
@@ -24,7 +24,7 @@ import queue
 
 import can
 
-from .canbits import _frame_bit_length, frame_bit_length  # noqa: F401  (the memoised core)
+from smctl.bus.bits import _frame_bit_length, frame_bit_length  # noqa: F401  (the memoised core)
 
 _channel_counter = itertools.count()
 

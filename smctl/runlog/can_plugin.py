@@ -15,11 +15,11 @@ suffix is lower-cased and keeps its dot).  So, once the package is installed::
 ``timestamp`` = log time in seconds (simulated time since the run start),
 ``channel`` "can0" (or the ``channel`` keyword), id / flags / dlc / data from the
 record.  A log cut short by a crash is read up to its last complete chunk and a
-warning saying so goes to the ``smctl.canlog`` logger.
+warning saying so goes to the ``smctl.runlog.can_plugin`` logger.
 
 :class:`McapWriter` writes received messages to ``/can/frames`` with the
 contract's ``smctl.CanFrame`` schema (docs/mcap-layout.md): ``sender``
-"unknown", ``bits`` computed with :func:`smctl.canbits.frame_bit_length` for
+"unknown", ``bits`` computed with :func:`smctl.bus.bits.frame_bit_length` for
 classic data/remote frames (0 for error frames and frames longer than 8 bytes),
 ``wait_ns`` 0 (the waiting time is not in a received message).  Log time is
 ``round(timestamp * 1e9)`` (a negative or missing timestamp is written as the
@@ -40,11 +40,11 @@ from typing import Any, Iterator, Optional
 from can.io.generic import MessageReader, MessageWriter
 from can.message import Message
 
-from .mcaplog import McapLogger, RunLogError, open_run
+from smctl.runlog.mcaplog import McapLogger, RunLogError, open_run
 
 __all__ = ["McapReader", "McapWriter", "FRAMES_TOPIC", "frame_message", "bit_ns_of"]
 
-log = logging.getLogger("smctl.canlog")
+log = logging.getLogger("smctl.runlog.can_plugin")
 
 FRAMES_TOPIC = "/can/frames"
 DEFAULT_CHANNEL = "can0"
@@ -149,11 +149,11 @@ class McapWriter(MessageWriter):
     ) -> None:
         if append:
             raise ValueError(f"{type(self).__name__} cannot append to an existing MCAP file")
-        from .schemas import CAN_FRAME
+        from smctl.runlog.schemas import CAN_FRAME
 
         self._logger = McapLogger(_path_of(file), chunk_size=chunk_size)
         self._channel = self._logger.channel(FRAMES_TOPIC, "smctl.CanFrame", CAN_FRAME)
-        meta = {"writer": "smctl.canlog.McapWriter"}
+        meta = {"writer": "smctl.runlog.can_plugin.McapWriter"}
         if bitrate:
             bitrate = int(bitrate)
             if bitrate <= 0:
@@ -165,7 +165,7 @@ class McapWriter(MessageWriter):
         self.count = 0
 
     def on_message_received(self, msg: Message) -> None:
-        from .canbits import frame_bit_length
+        from smctl.bus.bits import frame_bit_length
 
         ts = msg.timestamp
         t = round(ts * 1e9) if ts is not None and ts >= 0 else self._last_ns

@@ -1,0 +1,5 @@
+"""``python -m smctl``: the command line."""
+
+from smctl.cli import main
+
+main()

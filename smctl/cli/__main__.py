@@ -1,0 +1,5 @@
+"""``python -m smctl.cli``: the command line."""
+
+from smctl.cli import main
+
+main()
