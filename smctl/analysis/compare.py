@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import math
 import pathlib
-import re
 from dataclasses import asdict, dataclass, field
 from operator import itemgetter
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
@@ -32,6 +31,15 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from smctl.errors import UserError
+from smctl.runlog.contract import (
+    AXIS_TOPIC,
+    RUN_METADATA,
+    SHADOW_LSB,
+    UNITS,
+    WS_UNITS,
+    is_workspace,
+    unit_of,
+)
 from smctl.runlog.mcaplog import RunLog, RunLogError, open_run
 
 __all__ = [
@@ -51,43 +59,6 @@ __all__ = [
     "WS_UNITS",
     "is_workspace",
 ]
-
-AXIS_TOPIC = re.compile(r"^/axis(\d+)/(plant|fixed|float)$")
-
-# Units of the contract's fields (docs/mcap-layout.md), for tables and plot labels.
-UNITS: Dict[str, Dict[str, str]] = {
-    "plant": {"t": "s", "position": "rad", "velocity": "rad/s", "current": "A", "load_current": "A",
-              "reference": "rad", "sigma": "rad/s"},
-    "fixed": {"t": "s", "error": "rad", "sigma": "rad/s", "iref": "A", "saturated": "-",
-              "error_raw": "LSB", "sigma_raw": "LSB", "iref_raw": "LSB", "encoder": "counts",
-              "current_adc": "counts"},
-    "float": {"t": "s", "error": "rad", "sigma": "rad/s", "iref": "A", "saturated": "-"},
-}
-
-
-# A work-space run's axes are the tip's directions x and y: lengths in m, forces in N; sigma is the
-# tracking manifold's (m/s) or, in the force branch, the force error (N).
-_WS_LAW = {"error": "m", "sigma": "m/s | N", "force": "N", "position": "m", "branch": "-", "force_raw": "LSB"}
-WS_UNITS: Dict[str, Dict[str, str]] = {
-    "plant": {**UNITS["plant"], "position": "m", "velocity": "m/s", "reference": "m", "force": "N",
-              "joint_position": "rad", "sigma": "-"},
-    "fixed": {**UNITS["fixed"], **_WS_LAW},
-    "float": {**UNITS["float"], **_WS_LAW},
-}
-
-
-def is_workspace(meta: dict) -> bool:
-    """Whether a run's ``smctl.run`` metadata says it is a work-space run."""
-    return "workspace" in (meta.get("law"), meta.get("firmware_law"))
-
-
-def unit_of(topic: str, fld: str, workspace: bool = False) -> str:
-    """SI unit of ``topic.field`` by the contract ("" when unknown); ``workspace`` for a work-space run."""
-    m = AXIS_TOPIC.match(topic)
-    if m:
-        return (WS_UNITS if workspace else UNITS)[m.group(2)].get(fld, "")
-    return ""
-
 
 # --------------------------------------------------------------------------- reading
 
@@ -142,7 +113,7 @@ def load_run(run) -> Run:
         md = log.metadata()
     except RunLogError as exc:
         raise UserError(None, None, str(exc)) from None
-    meta = md.get("smctl.run", {})
+    meta = md.get(RUN_METADATA, {})
     lsb = _json_field(meta, "lsb", log.path, {}) or {}
     spec = _json_field(meta, "spec_resolved", log.path, {}) or {}
     try:
@@ -346,7 +317,6 @@ class ShadowReport:
         return d
 
 
-SHADOW_LSB = {"iref": "iref_raw", "error": "error_raw", "sigma": "sigma_raw"}
 
 
 def _shadow_axes(topics: Iterable[str]) -> List[int]:

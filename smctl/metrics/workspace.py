@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from firmware_model.registers import IREF_Q
+from smctl.runlog.contract import IREF_LSB
 
 
 def _direction_sign(ref):
@@ -43,7 +43,7 @@ def compute_ws(rec, spec):
     t = np.asarray(rec["t"])
     T = ws.controller.T
     out = {"ticks": int(len(t)), "directions": []}
-    lsb = 2.0**-IREF_Q
+    lsb = IREF_LSB
     events = [mc.time for mc in spec.plant.mass_changes] + [ts for w in spec.plant.walls for ts, _ in w.steps]
     for i, (pk, rk, fk, bk) in enumerate((("x", "xr", "fx", "bx"), ("y", "yr", "fy", "by"))):
         d = ws.directions[i]

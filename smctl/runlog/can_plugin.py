@@ -40,13 +40,13 @@ from typing import Any, Iterator, Optional
 from can.io.generic import MessageReader, MessageWriter
 from can.message import Message
 
+from smctl.runlog.contract import FRAMES_TOPIC, RUN_METADATA
 from smctl.runlog.mcaplog import McapLogger, RunLogError, open_run
 
 __all__ = ["McapReader", "McapWriter", "FRAMES_TOPIC", "frame_message", "bit_ns_of"]
 
 log = logging.getLogger("smctl.runlog.can_plugin")
 
-FRAMES_TOPIC = "/can/frames"
 DEFAULT_CHANNEL = "can0"
 
 
@@ -85,7 +85,7 @@ def bit_ns_of(metadata: dict) -> Optional[int]:
     """
     import json
 
-    run = metadata.get("smctl.run") or {}
+    run = metadata.get(RUN_METADATA) or {}
     try:
         v = json.loads(run.get("resolved", "")).get("bit_ns")
         if isinstance(v, (int, float)) and v > 0:

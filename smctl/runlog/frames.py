@@ -8,6 +8,7 @@ objects, so that both places give the same bytes.
 
 from __future__ import annotations
 
+from smctl.runlog import contract as L
 from smctl.runlog import schemas
 from smctl.bus.dbc import Decoder, dbc_text, fast_decoder, load_dbc
 from smctl.runlog.mcaplog import _encode_json, encode_json_fast
@@ -22,14 +23,14 @@ class FrameLog:
     def __init__(self, log, decode=True):
         self.log = log
         self.dec = Decoder(load_dbc(), cache_size=0) if decode else None  # frames change: no memo
-        self.ch_frames = log.channel("/can/frames", "smctl.CanFrame", schemas.CAN_FRAME)
-        self.ch_events = log.channel("/events", "foxglove.Log", schemas.FOXGLOVE_LOG)
+        self.ch_frames = log.channel(L.FRAMES_TOPIC, L.FRAME_SCHEMA, schemas.CAN_FRAME)
+        self.ch_events = log.channel(L.EVENTS_TOPIC, L.EVENT_SCHEMA, schemas.FOXGLOVE_LOG)
         self.ch_decoded = {}
         if self.dec is not None:
             for m in self.dec.db.messages:
-                self.ch_decoded[m.frame_id] = log.channel(f"/can/decoded/{m.name}", f"smctl.can.{m.name}",
+                self.ch_decoded[m.frame_id] = log.channel(L.decoded_topic(m.name), L.DECODED_SCHEMA_PREFIX + m.name,
                                                           schemas.decoded_schema(m))
-        log.attachment("smctl.dbc", "text/plain", dbc_text().encode())
+        log.attachment(L.DBC_ATTACHMENT, "text/plain", dbc_text().encode())
         self._w_frames = log.writer_for(self.ch_frames)
         self._w_pairs = {}  # decoded frame id -> pair writer (/can/frames, its /can/decoded channel)
         self._routes = {}  # (id, sender, length) -> _route

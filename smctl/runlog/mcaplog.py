@@ -65,6 +65,8 @@ from mcap.records import (
 )
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 
+from smctl.runlog.contract import MESSAGE_ENCODING, RUN_FILE_NAME, SCHEMA_ENCODING
+
 try:  # pragma: no cover - both are dependencies of mcap's compressed chunks
     import zstandard
 except ImportError:  # pragma: no cover
@@ -76,10 +78,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["McapLogger", "RunLog", "RunLogError", "open_run", "RUN_FILE_NAME"]
 
-RUN_FILE_NAME = "run.mcap"
 MAGIC = b"\x89MCAP0\r\n"
-SCHEMA_ENCODING = "jsonschema"
-MESSAGE_ENCODING = "json"
 
 # opcodes (mcap.opcode.Opcode values, as plain ints for the hot loops)
 _OP_HEADER = 0x01

@@ -10,14 +10,12 @@ the protocol are written independently, and a test checks they agree.
 
 from __future__ import annotations
 
-import math
 
 from firmware_model import protocol as P
-from firmware_model.registers import POS_BITS_PER_REV
 
 from smctl.bus.dbc import load_dbc
+from smctl.runlog.contract import POS_LSB
 
-POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
 
 
 def send_parameters(send, registers):

@@ -21,7 +21,6 @@ import time
 from dataclasses import dataclass, field
 
 from firmware_model.drive import DriveNode
-from firmware_model.registers import IREF_Q, POS_BITS_PER_REV
 
 from smctl import __version__
 from smctl.runlog import schemas
@@ -31,13 +30,13 @@ from smctl.bus.dbc import load_dbc
 from smctl.resolve import Resolved
 from smctl.sim.host import Host
 from smctl.shadow.joint import FloatEq17, FloatEq42, FloatSign
+from smctl.runlog import contract as L
+from smctl.runlog.contract import FIXED_KEYS, FLOAT_KEYS, IREF_LSB, PLANT_KEYS, POS_LSB
 from smctl.runlog.frames import FrameLog
 from smctl.runlog.writer_process import open_log, sigint_ignored
 from smctl.metrics.joint import compute
 from smctl.sim.plants import make_plant
 
-POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
-IREF_LSB = 2.0**-IREF_Q
 
 
 class SimHal:
@@ -297,11 +296,6 @@ class EventPump:
             bus.complete()
 
 
-# the keys of a joint axis' messages, in their order in the JSON (values: _Axis.log_tick)
-PLANT_KEYS = ("t", "position", "velocity", "current", "load_current", "reference", "sigma")
-FIXED_KEYS = ("t", "error", "sigma", "iref", "saturated", "error_raw", "sigma_raw", "iref_raw", "encoder",
-              "current_adc")
-FLOAT_KEYS = ("t", "error", "sigma", "iref", "saturated")
 
 
 class _Axis:
@@ -333,9 +327,9 @@ class _Axis:
         array = self._array
         self.rec = {"t": array("d"), "x1": array("d"), "x2": array("d"), "u": array("d"), "xr": array("d"),
                     "sigma": array("d"), "iref_fixed": array("d"), "iref_float": array("d")}
-        self.ch_plant = log.channel(f"/axis{j}/plant", "smctl.PlantState", schemas.PLANT)
-        self.ch_fixed = log.channel(f"/axis{j}/fixed", "smctl.LawFixed", schemas.LAW_FIXED) if self.fw_active else None
-        self.ch_float = log.channel(f"/axis{j}/float", "smctl.LawFloat", schemas.LAW_FLOAT)
+        self.ch_plant = log.channel(L.axis_topic(j, "plant"), L.PLANT_SCHEMA, schemas.PLANT)
+        self.ch_fixed = log.channel(L.axis_topic(j, "fixed"), L.FIXED_SCHEMA, schemas.LAW_FIXED) if self.fw_active else None
+        self.ch_float = log.channel(L.axis_topic(j, "float"), L.FLOAT_SCHEMA, schemas.LAW_FLOAT)
         self.log = log
         self._w_tick = log.records_writer(
             ((self.ch_plant, PLANT_KEYS),) + (((self.ch_fixed, FIXED_KEYS),) if self.fw_active else ())
@@ -415,7 +409,7 @@ def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
     host_ns = res.host_ns
     meta = io.base_metadata(res, spec, spec_text, t0, phase_ns, len(axes))
     meta["law"] = spec.axes[0].controller.law
-    log.metadata("smctl.run", meta)
+    log.metadata(L.RUN_METADATA, meta)
     event(0, 2, f"configured {len(axes)} drive(s): {len(res.compiled.values)} registers each; experiment starts at {t0} ns")
 
     # ---- main loop
@@ -601,7 +595,7 @@ def _run_axes(res, io, spec_text, progress, wall0) -> RunResult:
         m["drive_status"] = [a.drive.status for a in axes]
         if not single:
             m["axes"] = per_axis
-        log.metadata("smctl.result", {"status": status, "message": message, "metrics": json.dumps(m)})
+        log.metadata(L.RESULT_METADATA, {"status": status, "message": message, "metrics": json.dumps(m)})
         log.close()
     return RunResult(status=status, metrics=m, stopped_at=stop_k * T if status != "ok" else None,
                      message=message, wall_s=time.perf_counter() - wall0)

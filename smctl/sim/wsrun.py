@@ -14,10 +14,12 @@ import sys
 import time
 
 from firmware_model import protocol as P
-from firmware_model.registers import FORCE_LSB_BITS, IREF_Q, POS_BITS_PER_REV, WS_CAN_POS_Q, WS_POS_Q
 from firmware_model.workspace import WorkspaceNode
 
+from smctl.runlog import contract as L
 from smctl.runlog import schemas
+from smctl.runlog.contract import (F_LSB, IREF_LSB, MODE_NAMES, MODES, WS_FIXED_KEYS, WS_FLOAT_KEYS, WS_IN_LSB,
+                                   WS_LSB, WS_PLANT_KEYS)
 from smctl.bus.dbc import load_dbc
 from smctl.sim.host import send_parameters
 from smctl.resolve import nominal_force, nominal_mass_matrix, ws_manifold_slopes
@@ -27,22 +29,8 @@ from smctl.metrics.workspace import compute_ws
 from smctl.runlog.writer_process import sigint_ignored
 from smctl.shadow.workspace import FloatWorkspace2
 
-POS_LSB = 2.0 * math.pi / 2**POS_BITS_PER_REV
-IREF_LSB = 2.0**-IREF_Q
-WS_LSB = 2.0**-WS_CAN_POS_Q  # bus and reference
-WS_IN_LSB = 2.0**-WS_POS_Q  # inside the controller
-F_LSB = 2.0**-FORCE_LSB_BITS
-MODES = {"tracking": P.WS_TRACKING, "force": P.WS_FORCE, "compliance": P.WS_COMPLIANCE,
-         "impedance": P.WS_IMPEDANCE}
-MODE_NAMES = {v: k for k, v in MODES.items()}
 # the per-tick record of a work-space run (wsmetrics.compute_ws reads it): time, tip, reference, true
 # contact forces, the currents that drive the plant, the branches, the fixed and the float currents
-# the keys of a direction's messages, in their order in the JSON (values: the loop of run_workspace)
-WS_PLANT_KEYS = ("t", "position", "velocity", "current", "load_current", "reference", "force", "joint_position",
-                 "sigma")
-WS_FIXED_KEYS = ("t", "error", "sigma", "iref", "saturated", "branch", "force", "error_raw", "sigma_raw", "iref_raw",
-                 "force_raw", "encoder", "current_adc", "position")
-WS_FLOAT_KEYS = ("t", "error", "sigma", "iref", "saturated", "branch", "force", "position")
 REC_KEYS = ("t", "x", "y", "xr", "yr", "fx", "fy", "u0", "u1", "bx", "by", "fix0", "fix1", "flt0", "flt1")
 
 
@@ -255,14 +243,14 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
     meta = io.base_metadata(res, spec, spec_text, t0, phase_ns, 2)
     meta["law"] = "workspace"
     meta["directions"] = ",".join(d.mode for d in ws.directions)
-    log.metadata("smctl.run", meta)
+    log.metadata(L.RUN_METADATA, meta)
     io.event(0, 2, f"configured the work-space controller (node {node_id}); experiment starts at {t0} ns")
 
     # each logged tick: per direction, the plant, fixed and float messages (values of their keys)
     layout = [(log.channel(topic, name, schema), keys) for i in range(2) for topic, name, schema, keys in (
-        (f"/axis{i}/plant", "smctl.PlantState", schemas.PLANT, WS_PLANT_KEYS),
-        (f"/axis{i}/fixed", "smctl.LawFixed", schemas.LAW_FIXED, WS_FIXED_KEYS),
-        (f"/axis{i}/float", "smctl.LawFloat", schemas.LAW_FLOAT, WS_FLOAT_KEYS))]
+        (L.axis_topic(i, "plant"), L.PLANT_SCHEMA, schemas.PLANT, WS_PLANT_KEYS),
+        (L.axis_topic(i, "fixed"), L.FIXED_SCHEMA, schemas.LAW_FIXED, WS_FIXED_KEYS),
+        (L.axis_topic(i, "float"), L.FLOAT_SCHEMA, schemas.LAW_FLOAT, WS_FLOAT_KEYS))]
     runs_fixed = res.runs_on == "fixed"
     shadow_args = (law_args, layout, enc_lsb, adc_lsb, hal.adc_offset)
     if runs_fixed:  # the float law does not feed back: it runs beside the log (see WsShadow)
@@ -339,7 +327,7 @@ def run_workspace(res, io, spec_text, progress, wall0) -> RunResult:
         m["drive_status"] = [node.status]
         import json
 
-        log.metadata("smctl.result", {"status": status, "message": message, "metrics": json.dumps(m)})
+        log.metadata(L.RESULT_METADATA, {"status": status, "message": message, "metrics": json.dumps(m)})
         log.close()
     return RunResult(status=status, metrics=m, stopped_at=stop_k * T if status != "ok" else None,
                      message=message, wall_s=time.perf_counter() - wall0)
