@@ -43,13 +43,15 @@ from _common import ROOT, best_median, contention_note, machine_line, repeat_wal
 
 from firmware_model import protocol as P  # noqa: E402
 from firmware_model.drive import DriveNode  # noqa: E402
-from smctl.sim import loop as runner# noqa: E402
+from smctl.sim import loop as runner  # noqa: E402
 from smctl.bus.bits import frame_bit_length  # noqa: E402
 from smctl.shadow.joint import FloatEq17, FloatEq42, FloatSign  # noqa: E402
 from smctl.metrics.joint import compute  # noqa: E402
 from smctl.sim.plants import make_plant  # noqa: E402
 from smctl.experiment import prepare  # noqa: E402
-from smctl.sim.loop import IREF_LSB, POS_LSB, SimHal, make_reference  # noqa: E402
+from smctl.runlog.contract import IREF_LSB, POS_LSB  # noqa: E402
+from smctl.sim.hal import SimHal  # noqa: E402
+from smctl.sim.reference import make_reference  # noqa: E402
 
 SPEC = ROOT / "experiments" / "fig1a_sign_1us.yaml"
 LIMIT = 2.0

@@ -19,7 +19,7 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from smctl.sim import loop as runner# noqa: E402
+from smctl.sim import loop as runner  # noqa: E402
 from smctl.bus.bits import frame_bit_length  # noqa: E402
 from smctl.experiment import prepare  # noqa: E402
 

@@ -35,7 +35,7 @@ from _common import ROOT, best_median, contention_note, machine_line, repeat_wal
 
 from mcap.reader import make_reader  # noqa: E402
 
-from smctl.sim import loop as runner# noqa: E402
+from smctl.sim import loop as runner  # noqa: E402
 from smctl.bus.bits import frame_bit_length  # noqa: E402
 from smctl.resolve import resolve  # noqa: E402
 from smctl.spec.experiment import load_spec  # noqa: E402

@@ -71,10 +71,26 @@ def _smctl(args, writer):
         raise RuntimeError(f"smctl {' '.join(args)} exited {out.returncode}:\n{out.stderr[-2000:]}")
 
 
-def digest_spec(spec: pathlib.Path, controller=None, writer="inline") -> dict:
+_LIBRARY_RUN = """
+import pathlib, sys
+sys.path.insert(0, {root!r})
+from smctl.experiment import prepare
+from smctl.sim.loop import run
+spec, text, res = prepare(pathlib.Path({spec!r}), {controller!r})
+run(res, pathlib.Path({out!r}), text, progress=False, writer={writer!r})
+"""
+
+
+def digest_spec(spec: pathlib.Path, controller=None, writer="inline", library=False) -> dict:
     """{log name: digest} of one spec's run (a sweep: one entry per point)."""
     with tempfile.TemporaryDirectory() as d:
         out = pathlib.Path(d) / "out"
+        if library and not _is_sweep(spec):  # the run function itself, without the command line
+            mcap = pathlib.Path(d) / "run.mcap"
+            code = _LIBRARY_RUN.format(root=str(ROOT), spec=str(spec.resolve()), controller=controller,
+                                       out=str(mcap), writer=writer)
+            subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)
+            return {"run": digest_file(mcap)}
         if _is_sweep(spec):
             args = ["sweep", str(spec), "--workers", "1", "--out", str(out)]
             if controller:
@@ -88,13 +104,13 @@ def digest_spec(spec: pathlib.Path, controller=None, writer="inline") -> dict:
         return {"run": digest_file(out / "run.mcap")}
 
 
-def collect(specs, with_float=False, writer="inline") -> dict:
+def collect(specs, with_float=False, writer="inline", library=False) -> dict:
     result = {}
     for spec in specs:
         rel = str(spec.resolve().relative_to(ROOT)) if spec.resolve().is_relative_to(ROOT) else str(spec)
         for controller in (None, "float") if with_float else (None,):
             key = rel + (f" --controller {controller}" if controller else "")
-            logs = digest_spec(spec, controller, writer)
+            logs = digest_spec(spec, controller, writer, library)
             if logs:
                 result[key] = logs
                 print(f"{key}: {sum(len(v['topics']) for v in logs.values())} topics in {len(logs)} log(s)",
@@ -126,9 +142,12 @@ def main(argv=None):
     ap.add_argument("--check", type=pathlib.Path, help="compare with digests saved earlier (exit 1 if they differ)")
     ap.add_argument("--float", action="store_true", help="also every experiment with --controller float")
     ap.add_argument("--writer", choices=("inline", "process"), default="inline")
+    ap.add_argument("--library", action="store_true",
+                    help="run experiments through smctl.sim.loop.run instead of the command line (sweeps still "
+                         "go through the command line)")
     args = ap.parse_args(argv)
     specs = args.specs or sorted((ROOT / "experiments").glob("*.yaml"))
-    result = collect(specs, args.float, args.writer)
+    result = collect(specs, args.float, args.writer, args.library)
     if args.save:
         args.save.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
     if args.check:

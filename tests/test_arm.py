@@ -5,7 +5,7 @@ import math
 import pytest
 
 from smctl.sim.plants.arm_model import Arm2, ArmModel
-from smctl.sim.plants import ArmPlant, Wall
+from smctl.sim.plants.arm import ArmPlant, Wall
 
 
 def _rk4_free(model, q, qd, h, n):

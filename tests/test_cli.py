@@ -252,6 +252,7 @@ def test_ctrl_c_between_two_columns_of_a_tick_still_gives_metrics(tmp_path, monk
     import array as _array
 
     from smctl.sim import loop as _runner
+    from smctl.sim.controllers.joint import Axis
     from smctl.experiment import prepare
 
     calls = {"n": 0}
@@ -263,7 +264,7 @@ def test_ctrl_c_between_two_columns_of_a_tick_still_gives_metrics(tmp_path, monk
                 raise KeyboardInterrupt
             super().append(v)
 
-    monkeypatch.setattr(_runner._Axis, "_array", Column)
+    monkeypatch.setattr(Axis, "_array", Column)
     spec, text, res = prepare(EXP / f"{name}.yaml")
     result = _runner.run(res, tmp_path / "run.mcap", text, progress=False)
     assert result.status == "interrupted"

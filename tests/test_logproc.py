@@ -335,10 +335,10 @@ def test_writing_after_close_is_an_error(tmp_path):
 def test_an_interrupted_work_space_run_has_its_metrics_and_log(tmp_path, monkeypatch, writer):
     """Ctrl-C in the middle of a Fig. 4 run: the shadow's record comes back from the writer and is
     cut to the ticks the run completed."""
-    from smctl.sim import plants
+    from smctl.sim.plants import arm as arm_plant
 
     calls = {"n": 0}
-    orig = plants.ArmPlant.advance
+    orig = arm_plant.ArmPlant.advance
 
     def advance(self, *a):
         calls["n"] += 1
@@ -346,7 +346,7 @@ def test_an_interrupted_work_space_run_has_its_metrics_and_log(tmp_path, monkeyp
             raise KeyboardInterrupt
         return orig(self, *a)
 
-    monkeypatch.setattr(plants.ArmPlant, "advance", advance)
+    monkeypatch.setattr(arm_plant.ArmPlant, "advance", advance)
     spec, text, res = prepare(EXPERIMENTS / "fig4_compliance.yaml")
     result = runner.run(res, tmp_path / "run.mcap", text, progress=False, writer=writer)
     assert result.status == "interrupted"
@@ -374,7 +374,7 @@ def test_ctrl_c_while_the_writer_starts_leaves_nothing_behind(tmp_path, monkeypa
 
 def test_ctrl_c_while_a_finished_run_writes_its_end_is_ignored(tmp_path, monkeypatch):
     """The run is complete: its metrics, result and the finished log are kept."""
-    from smctl.sim import wsrun
+    from smctl.sim.controllers import workspace as wsrun
 
     real = wsrun.compute_ws
 

@@ -1,4 +1,7 @@
-"""The host node: configures the drive over CAN, then runs the host cycle (SYNC + setpoint).
+"""The host node: configures the firmware node(s) over CAN, then runs the host cycle (SYNC + setpoints).
+
+:class:`Host` serves one drive per joint (Setpoint frames); :class:`WsHost` the work-space controller
+node (WsSetpoint, and WsCommand when the task changes).
 
 Start-up sequence (all before the experiment's t = 0): one ParamWrite per register, a
 ParamCommit with count and checksum, the first Setpoint, SetState(run). The first SYNC then
@@ -14,7 +17,7 @@ from __future__ import annotations
 from firmware_model import protocol as P
 
 from smctl.bus.dbc import load_dbc
-from smctl.runlog.contract import POS_LSB
+from smctl.runlog.contract import F_LSB, MODES, POS_LSB, WS_LSB
 
 
 
@@ -85,3 +88,65 @@ class Host:
             a.last_heartbeat = P.FMT_HEARTBEAT.unpack(data)
         elif cmd == P.CMD_FEEDBACK:
             a.last_feedback = P.FMT_FEEDBACK.unpack(data)
+
+
+class WsHost:
+    """Configures the controller node and streams its references each host cycle."""
+
+    def __init__(self, bus, node_id, registers, refs, forces, modes):
+        db = load_dbc()
+        self.bus = bus
+        self.node_id = node_id
+        self.registers = registers
+        self.refs = refs
+        self.forces = forces
+        self.modes = modes
+        self.schedules = []
+        self._last_cmd = None
+        ax = node_id - P.FIRST_NODE_ID
+        self.m = {n: db.get_message_by_name(f"Axis{ax}_{n}") for n in
+                  ("ParamWrite", "ParamCommit", "SetState", "WsSetpoint", "WsCommand")}
+        self.heartbeats = 0
+        self._id_setpoint = P.can_id(node_id, P.CMD_WS_SETPOINT)
+
+    def _send(self, t_ns, name, strict=True, **sig):
+        m = self.m[name]
+        self.bus.send(t_ns, "host", m.frame_id, m.encode(sig, scaling=False, strict=strict))
+
+    def configure(self, t_ns):
+        send_parameters(lambda name, **sig: self._send(t_ns, name, **sig), self.registers)
+        self.send_setpoints(t_ns, 0.0)
+        self._send(t_ns, "SetState", State=P.STATE_RUN)
+
+    def command(self, t_ref):
+        """(forces, modes) at time t_ref: the initial ones, then the schedules' changes."""
+        forces, modes = list(self.forces), list(self.modes)
+        for i, sched in enumerate(self.schedules):
+            for ch in sched:
+                if ch.time <= t_ref:
+                    modes[i] = MODES[ch.mode]
+                    if ch.force is not None:
+                        forces[i] = ch.force
+        return forces, modes
+
+    def send_setpoints(self, t_ns, t_ref):
+        """Each cycle: the tip reference; the command (force references, modes) when it changes."""
+        x = self.refs[0](t_ref)[0]
+        y = self.refs[1](t_ref)[0]
+        # cyclic frame: saturated to its int32 signals and packed with the protocol's struct layout
+        # (the DBC's WsSetpoint is generated from it; tests/test_protocol.py checks they agree)
+        X = min(max(round(x / WS_LSB), -(1 << 31)), (1 << 31) - 1)
+        Y = min(max(round(y / WS_LSB), -(1 << 31)), (1 << 31) - 1)
+        self.bus.send(t_ns, "host", self._id_setpoint, P.FMT_WS_SETPOINT.pack(X, Y))
+        forces, modes = self.command(t_ref) if self.schedules else (self.forces, self.modes)
+        cmd = (round(forces[0] / F_LSB), round(forces[1] / F_LSB), modes[0], modes[1])
+        if cmd != self._last_cmd:
+            self._send(t_ns, "WsCommand", ForceX=cmd[0], ForceY=cmd[1], ModeX=cmd[2], ModeY=cmd[3])
+            self._last_cmd = cmd
+
+    def sync(self, t_ns):
+        self.bus.send(t_ns, "host", P.SYNC_ID, b"")
+
+    def on_frame(self, can_id, data, t_ns):
+        if can_id == (self.node_id << 5 | P.CMD_HEARTBEAT):
+            self.heartbeats += 1

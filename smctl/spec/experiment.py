@@ -274,6 +274,12 @@ class Spec(_Strict):
     assertions: Assertions = Field(default_factory=Assertions)
 
 
+def controller_kind(spec: "Spec") -> str:
+    """The controller kind of a spec: ``workspace`` (a ``workspace`` section: one work-space controller
+    node), else ``joint`` (one drive per joint). Every stage dispatches on this name."""
+    return "workspace" if spec.workspace is not None else "joint"
+
+
 _UNION_TAGS = {"plant": ("second_order", "arm")}  # pydantic puts a tagged union's tag in the error's path
 
 
