@@ -42,7 +42,7 @@ workspace:
     d: [100.0, 100.0]          # paper
     # choice: 30 1/s for the force manifold, not the paper's 100: with 100 the mass step to 4 kg drops the
     # true force-loop gain to ~0.3 of nominal, below the stable ratio of the increments, and the joint
-    # currents oscillate at ~125 Hz between the limits (PAPER_NOTES.md; control_tv_settled ~1600-3300 A/s)
+    # currents oscillate at ~80 Hz, joint 2 up to its limit (docs/paper.md, section 10.6; control_tv_settled ~1500-2600 A/s)
     d_force: [30.0, 30.0]
     contact_damping: 0.1       # paper's k: nominal H1 = 0.1 * 10 N = 1 N per m/s^2
     base: measured

@@ -12,8 +12,8 @@ to the error products in a 64-bit accumulator whose headroom the parameter compi
 
 What is stored, and why: the law keeps the exact integer errors ``e(k-1..k-3)`` and currents
 ``x(k-1..k-2)`` (inputs, not derived values, so nothing is truncated and fed back) and, for
-``base: previous``, the previous output as it was applied after saturation, which gives anti-windup (PAPER_NOTES.md,
-"Saturation") and no drift from truncation (the CMSIS q15 PID flaw is feeding back a truncated
+``base: previous``, the previous output as it was applied after saturation, which gives anti-windup (docs/paper.md,
+section 4, "Saturation") and no drift from truncation (the CMSIS q15 PID flaw is feeding back a truncated
 internal value; here the fed-back value is the applied output itself).
 
 Sigma, for reporting and for the sign law, is ``S0 e + S1 e1 + S2 e2 + SI (x0 - x1)`` in

@@ -13,7 +13,7 @@ as printed) or the previous output (``base: previous``). sigma = C e + de/dt nee
 derivative, which the paper leaves to "very simple estimation techniques". Two are offered:
 
 * ``difference``: de/dt ~ (e(k) - e(k-1)) / T. Then the law is the three-tap filter of
-  PAPER_NOTES.md ("Incremental form"): a0 = K1 (C + 1/T), a1 = -(K1/T + K0 (C + 1/T)), a2 = K0/T.
+  docs/paper.md (section 6): a0 = K1 (C + 1/T), a1 = -(K1/T + K0 (C + 1/T)), a2 = K0/T.
   It is exact for the *average* velocity of the last interval, which lags the sample instant by
   T/2: with C = 100, d = 800, T = 1 ms (Fig. 1c) this loop is unstable (eigenvalue modulus 1.12).
 * ``zoh``: the velocity at the sample instant of a double integrator driven by a held current,

@@ -8,7 +8,7 @@ sliding-mode function, and each gives a work-space acceleration increment per di
 * force (46)-(47): ``sigma_F = F_ref - F_s`` (F_s the contact force magnitude, pushing the tip out
   of the wall), ``da_F = s ((1 + T d_F) sigma_F(k) - sigma_F(k-1)) / (T H1)`` along the wall's
   inward direction ``s``; H1 is the nominal gain of the contact force on the acceleration, which
-  for (45) is ``H k dz^1.5 ~ k F_ref`` at the operating point (PAPER_NOTES.md, Fig. 4);
+  for (45) is ``H k dz^1.5 ~ k F_ref`` at the operating point (docs/paper.md, section 10.3);
 * impedance (Table 2, first order, M_d = 0): ``sigma_I = (D_d e + K_d de/dt + F) / K_d`` with
   e = x_ref - x and F the force on the tip, through the tracking increment ("the same as for the
   trajectory tracking", section 4.4): on sigma_I = 0 the tip is a spring D_d and damper K_d about

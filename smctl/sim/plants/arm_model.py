@@ -10,7 +10,7 @@ at ``p_i = sum_{j<=i} l_j (cos phi_j, sin phi_j)``, so
 
 and Newton-Euler for the point masses gives (M + diag Jr) qdd = tau - sum_i m_i J_i^T (a_c,i + g)
 + Jaco^T F_env, with ``a_c,i`` the centripetal part above and Jaco the tip's J_n. For two links
-:class:`Arm2` uses the closed form of PAPER_NOTES.md (checked against this general form in the
+:class:`Arm2` uses the closed form of docs/paper.md, section 9 (checked against this general form in the
 tests), which is several times faster.
 """
 
@@ -126,7 +126,7 @@ class ArmModel:
 
 
 class Arm2(ArmModel):
-    """Two links, closed form (PAPER_NOTES.md section 3)."""
+    """Two links, closed form (docs/paper.md, section 9)."""
 
     def accel(self, q, qd, tau, f_env=(0.0, 0.0)):
         q1, q2 = q
