@@ -2,7 +2,7 @@
 with the command held.
 
 :class:`SecondOrderPlant` is eq. (21): ``d2x1/dt2 = gain * (u - iL(t))``, ``x2 = dx1/dt``. The
-actuator tracks the current reference ideally (reduced-order dynamics, PAPER_NOTES.md section 3),
+actuator tracks the current reference ideally (reduced-order dynamics, docs/paper.md, section 2),
 so the plant's current is the held command.
 
 Integration: classic RK4 with ``n = ceil(dt / integration_step)`` equal sub-steps per tick. Since
