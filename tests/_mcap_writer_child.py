@@ -15,7 +15,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from smctl.runlog.mcaplog import McapLogger  # noqa: E402
+from smctl.runlog.logger import McapLogger  # noqa: E402
 
 SCHEMA = {
     "type": "object",

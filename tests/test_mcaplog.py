@@ -1,6 +1,7 @@
-"""Tests for smctl.runlog.mcaplog: writer, reader, truncation recovery and SIGKILL durability.
+"""Tests for the run log (smctl.runlog.logger, smctl.runlog.mcap): writer, reader, truncation
+recovery and SIGKILL durability.
 
-Expected values are computed here independently of smctl.runlog.mcaplog: message lists
+Expected values are computed here independently of smctl.runlog: message lists
 are built by the test, and file structure (chunk offsets, message counts per
 chunk, metadata/attachment record positions) is read with the mcap library's own
 reader from the complete file.
@@ -29,7 +30,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from smctl.runlog.mcaplog import McapLogger, RunLog, RunLogError, open_run  # noqa: E402
+from smctl.runlog.logger import McapLogger  # noqa: E402
+from smctl.runlog.mcap.reader import RunLog, RunLogError, open_run  # noqa: E402
 
 CHILD = pathlib.Path(__file__).with_name("_mcap_writer_child.py")
 
@@ -204,8 +206,14 @@ def test_logger_api(tmp_path):
         McapLogger(tmp_path / "x.mcap", compression="brotli")
 
 
-def test_everything_emitted_is_on_the_os_side_while_running(tmp_path):
-    """Without close(): the file on disk holds everything except the open chunk."""
+@pytest.mark.parametrize("chunk_writer", ["LeanWriter", "PublicWriter"])
+def test_everything_emitted_is_on_the_os_side_while_running(tmp_path, monkeypatch, chunk_writer):
+    """Without close(): the file on disk holds everything except the open chunk (with the lean
+    writer, and with the fallback over mcap's public Writer)."""
+    from smctl.runlog.mcap import public_writer, writer
+
+    monkeypatch.setattr(writer, "ChunkWriter", {"LeanWriter": writer.LeanWriter,
+                                                "PublicWriter": public_writer.PublicWriter}[chunk_writer])
     path = tmp_path / "live.mcap"
     log = McapLogger(path, chunk_size=4096)
     log.metadata("run", {"spec": "live"})

@@ -41,7 +41,8 @@ from can.io.generic import MessageReader, MessageWriter
 from can.message import Message
 
 from smctl.runlog.contract import FRAMES_TOPIC, RUN_METADATA
-from smctl.runlog.mcaplog import McapLogger, RunLogError, open_run
+from smctl.runlog.logger import McapLogger
+from smctl.runlog.mcap.reader import RunLogError, open_run
 
 __all__ = ["McapReader", "McapWriter", "FRAMES_TOPIC", "frame_message", "bit_ns_of"]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from smctl.runlog import contract as L
 from smctl.runlog import schemas
 from smctl.bus.dbc import Decoder, dbc_text, fast_decoder, load_dbc
-from smctl.runlog.mcaplog import _encode_json, encode_json_fast
+from smctl.runlog.mcap._json import encode_json as _encode_json, encode_json_fast
 
 
 class FrameLog:

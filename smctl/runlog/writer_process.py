@@ -3,7 +3,7 @@
 Encoding the log is about half of a run's work (JSON of every CAN frame and its decoded
 signals, the axis messages, zstd, the file), and none of it feeds back into the simulation. On a
 machine with two cores :class:`ProcessLog` moves it to a forked writer process. It has the
-interface of :class:`~smctl.runlog.mcaplog.McapLogger` that runs use (``channel``, ``writer_for``,
+interface of :class:`~smctl.runlog.logger.McapLogger` that runs use (``channel``, ``writer_for``,
 ``pair_writer``, ``records_writer``, ``bind``, ``log``, ``log_bytes``, ``metadata``, ``attachment``,
 ``close``); every call becomes an operation in a batch, and full batches go to the writer through
 a pipe. The writer holds an ordinary ``McapLogger`` and applies the operations in the order they
@@ -46,7 +46,7 @@ import signal
 import threading
 import weakref
 
-from smctl.runlog.mcaplog import McapLogger
+from smctl.runlog.logger import McapLogger
 
 _OPEN = weakref.WeakSet()  # this process's open ProcessLogs (their pipe ends are closed in a new writer)
 
