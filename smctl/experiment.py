@@ -9,7 +9,7 @@ import pathlib
 
 from smctl.resolve import resolve
 from smctl.errors import UserError
-from smctl.metrics.joint import evaluate
+from smctl.metrics import evaluate
 from smctl.spec.experiment import load_spec
 
 
@@ -57,16 +57,19 @@ def execute(spec, text, res, run_dir, plot=False, progress=None, writer="auto"):
 
 
 def evaluate_all(spec, metrics):
-    """The spec's assertions: top level on axis 0's metrics (and the bus), axes[i].assertions on axis i;
-    for a work-space run, workspace.assertions on the work-space metrics."""
-    if spec.workspace is not None:
-        from smctl.metrics.workspace import evaluate_ws
+    """The spec's assertions (:func:`smctl.metrics.evaluate`): for joints, the top level on axis 0's
+    metrics (and the bus), axes[i].assertions on axis i; for a work-space run, workspace.assertions on
+    the work-space metrics."""
+    from smctl.spec.experiment import controller_kind
 
-        return evaluate_ws(spec.workspace.assertions, metrics)
-    results = evaluate(spec.assertions, metrics)
+    kind = controller_kind(spec)
+    if kind == "workspace":
+        return evaluate(spec.workspace.assertions, metrics, kind)
+    results = evaluate(spec.assertions, metrics, kind)
     if "axes" in metrics:
         for i, ax in enumerate(spec.axes):
-            for a in evaluate(ax.assertions, {**metrics["axes"][i], "bus_load_percent": metrics.get("bus_load_percent")}):
+            for a in evaluate(ax.assertions, {**metrics["axes"][i], "bus_load_percent": metrics.get("bus_load_percent")},
+                              kind):
                 a["name"] = f"axis{i}.{a['name']}"
                 results.append(a)
     return results

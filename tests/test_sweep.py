@@ -20,7 +20,8 @@ from typer.testing import CliRunner
 from smctl.errors import UserError
 from smctl.runlog.mcaplog import open_run
 from smctl.sweep.run import register, run_sweep
-from smctl.spec.sweep import LYAPUNOV_METRICS, RUN_METRICS, load_sweep
+from smctl import metrics as M
+from smctl.sweep.load import load_sweep
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXP = ROOT / "experiments"
@@ -148,8 +149,8 @@ def test_metric_names_match_what_a_run_reports(small_pool):
     _, res = small_pool
     summary = json.loads((res.out_dir / "point_000" / "summary.json").read_text())
     scalar = {k for k, v in summary["metrics"].items() if v is None or isinstance(v, (int, float, bool))}
-    assert set(RUN_METRICS) == scalar
-    assert not set(LYAPUNOV_METRICS) & scalar
+    assert set(M.names("joint")) == scalar
+    assert not set(M.lyapunov_names()) & scalar
 
 
 # --------------------------------------------------------------------------- bad input

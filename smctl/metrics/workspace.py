@@ -128,31 +128,3 @@ def compute_ws(rec, spec):
                 "branch_switches", "branch_episodes", "control_tv_settled", "control_tv_per_s", "fixed_float_max_diff", "fixed_float_max_lsb"):
         out[key] = worst(key)
     return out
-
-
-_CHECKS = {
-    "force_overshoot_max": "force_overshoot",
-    "force_error_settled_max": "force_error_settled",
-    "mass_change_force_dev_max": "mass_change_force_dev",
-    "wall_step_force_dev_max": "wall_step_force_dev",
-    "position_overshoot_max": "position_overshoot",
-    "branch_switches_max": "branch_switches",
-    "branch_episodes_max": "branch_episodes",
-    "control_tv_settled_max": "control_tv_settled",
-    "control_tv_per_s_max": "control_tv_per_s",
-    "fixed_float_max_lsb": "fixed_float_max_lsb",
-    "bus_load_max": "bus_load_percent",
-    "impedance_residual_max": "impedance_residual",
-}
-
-
-def evaluate_ws(assertions, metrics):
-    results = []
-    for name, limit in assertions.model_dump().items():
-        if limit is None:
-            continue
-        metric = _CHECKS[name]
-        value = metrics.get(metric)
-        ok = value is not None and value <= limit
-        results.append({"name": name, "metric": metric, "limit": limit, "value": value, "ok": ok})
-    return results

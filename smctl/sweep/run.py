@@ -1,6 +1,6 @@
 """`smctl sweep`: fan the points of a sweep spec out over a ``concurrent.futures`` executor.
 
-Flow: :func:`smctl.spec.sweep.load_sweep` validates the sweep and every point (nothing is written
+Flow: :func:`smctl.sweep.load.load_sweep` validates the sweep and every point (nothing is written
 before that); the output directory ``results/<sweep>/<UTC time>/`` (or ``--out``) is created; each
 point runs in ``point_NNN/`` exactly as ``smctl run`` would write it (run.mcap, summary.json),
 through :func:`run_point` on the executor: a local :class:`~concurrent.futures.ProcessPoolExecutor`
@@ -340,7 +340,7 @@ def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = No
               progress: Optional[bool] = None, plots: bool = True) -> SweepResult:
     """Validate, run and report a sweep. Raises UserError (nothing written) for bad input."""
     from smctl.experiment import out_dir_for
-    from smctl.spec.sweep import load_sweep
+    from smctl.sweep.load import load_sweep
 
     wall0 = time.perf_counter()
     sweep = load_sweep(path)
