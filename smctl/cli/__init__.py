@@ -46,7 +46,7 @@ def _is_sweep_file(path: pathlib.Path) -> bool:
 def _validate_sweep(path: pathlib.Path, controller):
     from rich.table import Table
 
-    from smctl.spec.sweep import load_sweep
+    from smctl.sweep.load import load_sweep
 
     try:
         sw = load_sweep(path, controller)
