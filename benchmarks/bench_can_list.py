@@ -46,7 +46,7 @@ from smctl.runlog import schemas# noqa: E402
 from smctl.bus.bits import frame_bit_length  # noqa: E402
 from smctl.analysis.can_traffic import can_list, open_can_run  # noqa: E402
 from smctl.bus.dbc import dbc_text  # noqa: E402
-from smctl.runlog.mcaplog import McapLogger  # noqa: E402
+from smctl.runlog.logger import McapLogger  # noqa: E402
 
 BIT_NS = 1000  # 1 Mbit/s
 CYCLE_NS = 1_000_000  # host cycle 1 ms

@@ -38,7 +38,7 @@ from mcap.reader import make_reader  # noqa: E402
 
 from smctl.runlog import schemas# noqa: E402
 from smctl.analysis.compare import shadow_compare  # noqa: E402
-from smctl.runlog.mcaplog import McapLogger  # noqa: E402
+from smctl.runlog.logger import McapLogger  # noqa: E402
 
 T_NS = 1_000_000
 T0_NS = 4_000_000

@@ -4,7 +4,7 @@ import json
 
 from smctl.bus.bits import frame_bit_length
 from smctl.bus.timed import TimedBus
-from smctl.runlog.mcaplog import open_run
+from smctl.runlog.mcap.reader import open_run
 
 
 def _bus():
@@ -80,7 +80,7 @@ def test_frame_logging_fast_path_equals_the_dict_path(tmp_path):
     from smctl.bus.timed import Frame, _Message
     from smctl.bus.dbc import load_dbc
     from smctl.runlog.frames import FrameLog
-    from smctl.runlog.mcaplog import McapLogger
+    from smctl.runlog.logger import McapLogger
     from smctl.experiment import prepare
     from smctl.sim.loop import RunIO
 

@@ -13,7 +13,7 @@ import yaml
 from typer.testing import CliRunner
 
 from smctl.cli import app
-from smctl.runlog.mcaplog import open_run
+from smctl.runlog.mcap.reader import open_run
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXP = ROOT / "experiments"

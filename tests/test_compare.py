@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from smctl.analysis import compare as cmp
 from smctl.runlog import schemas
 from smctl.errors import UserError
-from smctl.runlog.mcaplog import McapLogger
+from smctl.runlog.logger import McapLogger
 
 runner = CliRunner()
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from smctl.runlog.mcaplog import open_run
+from smctl.runlog.mcap.reader import open_run
 from smctl.experiment import execute, prepare
 
 from conftest import EXPERIMENTS

@@ -16,7 +16,8 @@ import yaml
 from conftest import EXPERIMENTS, ROOT
 from smctl.sim import loop as runner
 from smctl.runlog.writer_process import ProcessLog, can_fork_writer, open_log
-from smctl.runlog.mcaplog import McapLogger, open_run
+from smctl.runlog.logger import McapLogger
+from smctl.runlog.mcap.reader import open_run
 from smctl.experiment import prepare
 
 SCHEMA = {"type": "object", "properties": {"v": {"type": "number"}}}

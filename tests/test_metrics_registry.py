@@ -28,7 +28,7 @@ def force_run(tmp_path_factory):
 
 
 def test_a_work_space_run_reports_the_registered_metrics(force_run):
-    from smctl.runlog.mcaplog import open_run
+    from smctl.runlog.mcap.reader import open_run
 
     m = json.loads(open_run(force_run).metadata()["smctl.result"]["metrics"])
     scalar = {k for k, v in m.items() if v is None or isinstance(v, (int, float, bool))}

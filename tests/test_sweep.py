@@ -18,7 +18,7 @@ import yaml
 from typer.testing import CliRunner
 
 from smctl.errors import UserError
-from smctl.runlog.mcaplog import open_run
+from smctl.runlog.mcap.reader import open_run
 from smctl.sweep.run import register, run_sweep
 from smctl import metrics as M
 from smctl.sweep.load import load_sweep

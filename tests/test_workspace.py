@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from firmware_model.trig import cos_q30, sin_q30
-from smctl.runlog.mcaplog import open_run
+from smctl.runlog.mcap.reader import open_run
 from smctl.experiment import execute, prepare, prepare_data
 from smctl.shadow.workspace import FloatWorkspace2
 

@@ -45,7 +45,7 @@ from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple
 
 from smctl.runlog.can_plugin import FRAMES_TOPIC, bit_ns_of, frame_message
 from smctl.errors import UserError
-from smctl.runlog.mcaplog import RunLog, RunLogError, open_run
+from smctl.runlog.mcap.reader import RunLog, RunLogError, open_run
 
 __all__ = [
     "CanRun", "open_can_run", "parse_can_id", "seconds_to_ns",

@@ -97,7 +97,7 @@ def lyapunov_metrics(t, sigma, start, end, end_fraction):
 
 
 def _read_plant(run_dir):
-    from smctl.runlog.mcaplog import open_run
+    from smctl.runlog.mcap.reader import open_run
 
     t, pos, vel, ref, sig = [], [], [], [], []
     for _topic, _ns, m in open_run(run_dir).messages(["/axis0/plant"]):
@@ -182,7 +182,8 @@ def _preload(plots=False):
     """Import what a point (and the plots) need, so that forked workers start with it."""
     import numpy  # noqa: F401
 
-    from smctl.runlog import mcaplog
+    from smctl.runlog import logger  # noqa: F401
+    from smctl.runlog.mcap import reader  # noqa: F401
     from smctl.metrics import joint as metrics
     from smctl import experiment as runcmd
     from smctl.sim import loop as runner# noqa: F401
