@@ -25,13 +25,13 @@ import typer
 from mcap.reader import NonSeekingReader, make_reader
 from typer.testing import CliRunner
 
-from smctl.analysis.can_traffic import register
+from smctl.cli.can import register
 
 runner = CliRunner()
 FRAMES = "/can/frames"
 # can-utils' candump -L line for a classic frame: (%010lu.%06lu) dev %03X#hex / %08X#hex / ...#R[dlc]
 CANDUMP_L = re.compile(r"^\((\d{10})\.(\d{6})\) can0 ([0-9A-F]{3}|[0-9A-F]{8})#(R[1-8]?|(?:[0-9A-F]{2})*)$")
-APP_CODE = ("import typer; from smctl.analysis.can_traffic import register; app = typer.Typer(); "
+APP_CODE = ("import typer; from smctl.cli.can import register; app = typer.Typer(); "
             "app.callback()(lambda: None); register(app); app()")
 
 

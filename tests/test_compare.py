@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from smctl.analysis import compare as cmp
+from smctl.cli import compare as compare_cmd
 from smctl.runlog import schemas
 from smctl.errors import UserError
 from smctl.runlog.logger import McapLogger
@@ -32,7 +33,7 @@ def make_app() -> typer.Typer:
     def _root():
         """smctl (test app)"""
 
-    cmp.register(app)
+    compare_cmd.register(app)
     return app
 
 

@@ -13,6 +13,10 @@ from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from smctl.analysis import plot as plotting
+from smctl.analysis.plot import fig3, fig4
+from smctl.analysis.plot._common import pyplot
+from smctl.analysis.run import load_run
+from smctl.cli import plot as plot_cmd
 from smctl.runlog import schemas
 from smctl.errors import UserError
 
@@ -30,7 +34,7 @@ def make_app() -> typer.Typer:
     def _root():
         """smctl (test app)"""
 
-    plotting.register(app)
+    plot_cmd.register(app)
     return app
 
 
@@ -249,8 +253,8 @@ def test_plot_arm_run_fig3_layout(arm_run, tmp_path):
 
 
 def test_plot_arm_figure_panels(arm_run):
-    r = plotting.load_run(arm_run)
-    fig = plotting._arm_figure(r)
+    r = load_run(arm_run)
+    fig = fig3.figure(r)
     try:
         titles = [ax.get_title() for ax in fig.axes]
         ylabels = [ax.get_ylabel() for ax in fig.axes]
@@ -267,7 +271,7 @@ def test_plot_arm_figure_panels(arm_run):
                 assert any(lab.startswith("fixed-point") for lab in labels)
                 assert any(lab.startswith("float64") for lab in labels)
     finally:
-        plotting._pyplot().close(fig)
+        pyplot().close(fig)
 
 
 def test_plot_workspace_run_fig4_layout(ws_run, tmp_path):
@@ -281,8 +285,8 @@ def test_plot_workspace_run_fig4_layout(ws_run, tmp_path):
 def test_plot_workspace_figure_panels(ws_run):
     import matplotlib.patches as mpatches
 
-    r = plotting.load_run(ws_run)
-    fig = plotting._ws_figure(r)
+    r = load_run(ws_run)
+    fig = fig4.figure(r)
     try:
         titles = [ax.get_title() for ax in fig.axes]
         assert any(t.startswith("direction x (/axis0): compliance") for t in titles)
@@ -303,16 +307,16 @@ def test_plot_workspace_figure_panels(ws_run):
             assert shaded, f"no force-branch interval shaded in {name}"
             assert "force branch active (fixed.branch = 1)" in [p.get_label() for p in shaded]
     finally:
-        plotting._pyplot().close(fig)
+        pyplot().close(fig)
 
 
 def test_intervals():
     t = [0.0, 1.0, 2.0, 3.0, 4.0]
     import numpy as np
 
-    assert plotting._intervals(np.array(t), np.array([0, 1, 1, 0, 1])) == [(1.0, 3.0), (4.0, 5.0)]
-    assert plotting._intervals(np.array(t), np.zeros(5)) == []
-    assert plotting._intervals(np.array([]), np.array([])) == []
+    assert fig4._intervals(np.array(t), np.array([0, 1, 1, 0, 1])) == [(1.0, 3.0), (4.0, 5.0)]
+    assert fig4._intervals(np.array(t), np.zeros(5)) == []
+    assert fig4._intervals(np.array([]), np.array([])) == []
 
 
 def test_plot_workspace_signals_and_truncated(ws_run, tmp_path):

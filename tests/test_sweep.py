@@ -19,7 +19,8 @@ from typer.testing import CliRunner
 
 from smctl.errors import UserError
 from smctl.runlog.mcap.reader import open_run
-from smctl.sweep.run import register, run_sweep
+from smctl.cli.sweep import register
+from smctl.sweep.run import run_sweep
 from smctl import metrics as M
 from smctl.sweep.load import load_sweep
 
@@ -322,7 +323,7 @@ def test_ctrl_c_cancels_pending_points_keeps_finished_ones_and_exits_130(tmp_pat
           "parameters": {"controller.d": {"start": 400, "stop": 900, "num": 8}}, "metrics": ["reaching_time"]}
     spec = _write(tmp_path, sw)
     out = tmp_path / "o"
-    code = ("import sys, typer; from smctl.sweep.run import register; app = typer.Typer(); register(app)\n"
+    code = ("import sys, typer; from smctl.cli.sweep import register; app = typer.Typer(); register(app)\n"
             "@app.callback()\ndef m(): pass\n"
             "try:\n    app()\nexcept KeyboardInterrupt:\n    sys.exit(130)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))

@@ -1,9 +1,8 @@
-"""``smctl can ...``: look at the CAN traffic of a run (list, dump, stats, export).
+"""What ``smctl can ...`` computes: look at the CAN traffic of a run (list, dump, stats, export).
 
 Library functions return data (dataclasses with ``to_dict()`` for ``--json``)
-and separate ``render_*`` / ``dump_lines`` functions turn it into text;
-:func:`register` adds the ``can`` typer sub-app whose commands only parse their
-arguments and call the library.
+and :func:`dump_lines` streams the ``can dump`` text; the tables are drawn by
+:mod:`smctl.cli.render` and the ``can`` commands live in :mod:`smctl.cli.can`.
 
 A RUN is a run directory or its ``run.mcap`` (docs/mcap-layout.md), possibly a
 file cut short by a crash: then everything in its complete chunks is used and
@@ -33,27 +32,24 @@ Definitions used throughout
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import json
 import math
-import os
 import pathlib
 import sys
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple
 
-from smctl.runlog.can_plugin import FRAMES_TOPIC, bit_ns_of, frame_message
+from smctl.analysis.export_formats import EXPORT_FORMATS
 from smctl.errors import UserError
+from smctl.runlog.can_plugin import FRAMES_TOPIC, bit_ns_of, frame_message
 from smctl.runlog.mcap.reader import RunLog, RunLogError, open_run
 
 __all__ = [
     "CanRun", "open_can_run", "parse_can_id", "seconds_to_ns",
-    "IdRow", "ListResult", "can_list", "render_list",
+    "IdRow", "ListResult", "can_list",
     "select_frames", "format_candump", "SignalText", "format_decoded", "dump_lines", "write_lines",
-    "IdTiming", "StatsResult", "can_stats", "render_stats",
-    "EXPORT_FORMATS", "ExportResult", "export", "render_export",
-    "register",
+    "IdTiming", "StatsResult", "can_stats",
+    "EXPORT_FORMATS", "ExportResult", "export",
 ]
 
 CHANNEL = "can0"
@@ -305,33 +301,6 @@ def _list_result(run: CanRun, acc, first_start, t_last) -> ListResult:
         idle_pct=(100.0 * (span - busy) / span) if busy is not None and span else None,
         rows=rows,
     )
-
-
-def _f(v, fmt, none="-"):
-    return none if v is None else format(v, fmt)
-
-
-def render_list(res: ListResult, console) -> None:
-    """Print ``can list`` as a rich table (last row: total bus load and idle time)."""
-    from rich.table import Table
-
-    table = Table(title=f"CAN IDs in {res.path}", title_justify="left")
-    for name, just in [("ID", "left"), ("message", "left"), ("sender", "left"), ("frames", "right"),
-                       ("rate Hz", "right"), ("period min µs", "right"), ("max µs", "right"),
-                       ("std µs", "right"), ("bytes", "right"), ("bus %", "right")]:
-        table.add_column(name, justify=just)
-    for i, r in enumerate(res.rows):
-        table.add_row(
-            r.label, r.name or ("(error frames)" if r.error else "(not in DBC)"), "/".join(r.senders),
-            str(r.count), _f(r.rate_hz, ".1f"), _f(r.period_min_us, ".1f"), _f(r.period_max_us, ".1f"),
-            _f(r.period_std_us, ".1f"), str(r.bytes), _f(r.share_pct, ".2f"),
-            end_section=(i == len(res.rows) - 1),
-        )
-    idle = "idle -" if res.idle_ns is None else f"idle {res.idle_ns / 1e6:.3f} ms ({res.idle_pct:.2f} %)"
-    table.add_row("total", idle, "", str(res.frames), "", "", "", "", str(res.bytes), _f(res.load_pct, ".2f"))
-    bit = f"bit time {res.bit_ns} ns" if res.bit_ns else "bit time unknown"
-    table.caption = f"span {res.span_ns / 1e6:.3f} ms of log time, {bit}, names from the {res.dbc}"
-    console.print(table)
 
 
 # --------------------------------------------------------------------------- dump
@@ -603,46 +572,7 @@ def can_stats(run: CanRun, window_ns: int = 10_000_000) -> StatsResult:
     )
 
 
-def render_stats(res: StatsResult, console) -> None:
-    from rich.table import Table
-
-    table = Table(title=f"CAN timing in {res.path}", title_justify="left")
-    for name, just in [("ID", "left"), ("message", "left"), ("frames", "right"), ("wait mean µs", "right"),
-                       ("wait max µs", "right"), ("worst latency µs", "right")]:
-        table.add_column(name, justify=just)
-    for i, r in enumerate(res.rows):
-        table.add_row(r.label, r.name or ("(error frames)" if r.error else "(not in DBC)"), str(r.count),
-                      f"{r.wait_mean_us:.1f}", f"{r.wait_max_us:.1f}", _f(r.latency_max_us, ".1f"),
-                      end_section=(i == len(res.rows) - 1))
-    table.add_row("all", "", str(res.frames), _f(res.wait_mean_us, ".1f"), _f(res.wait_max_us, ".1f"), "")
-    console.print(table)
-    w = f"{res.window_ms:g} ms"
-    if res.frames == 0:
-        console.print("bus load: no frames", markup=False)
-    elif res.load_max_pct is None:
-        console.print(f"bus load per {w} window: unknown (no bit time in the log)", markup=False)
-    elif res.windows:
-        console.print(f"bus load per {w} window ({res.windows} windows): max {res.load_max_pct:.2f} % "
-                      f"(window at {res.load_max_at_s:.3f} s), mean {res.load_mean_pct:.2f} %", markup=False)
-    else:
-        console.print(f"bus load over the whole span (shorter than one {w} window): "
-                      f"{res.load_mean_pct:.2f} %", markup=False)
-    console.print(f"error frames: {res.error_frames}", markup=False)
-    ids = ", ".join(res.unknown_ids) if res.unknown_ids else "none"
-    console.print(f"frames unknown to the DBC: {res.unknown_frames} (IDs: {ids})", markup=False)
-
-
 # --------------------------------------------------------------------------- export
-
-
-#: OUT suffix -> format written by python-can's own writer (``can.Logger``).
-EXPORT_FORMATS = {
-    ".log": "candump -L log (can.CanutilsLogWriter)",
-    ".asc": "Vector ASC (can.ASCWriter)",
-    ".blf": "Vector BLF (can.BLFWriter)",
-    ".trc": "PEAK TRC 2.1 (can.TRCWriter)",
-    ".csv": "python-can CSV (can.CSVWriter)",
-}
 
 
 @dataclass
@@ -681,140 +611,3 @@ def export(run: CanRun, out) -> ExportResult:
     finally:
         writer.stop()
     return ExportResult(path=str(out), format=EXPORT_FORMATS[suffix], frames=n + dropped, not_written=dropped)
-
-
-def render_export(res: ExportResult) -> str:
-    text = f"wrote {res.frames - res.not_written} frames to {res.path} ({res.format})"
-    if res.not_written:
-        text += f"; {res.not_written} remote/error frames left out (the format has no place for them)"
-    return text
-
-
-# --------------------------------------------------------------------------- CLI
-
-
-def _stderr(text: str) -> None:
-    import typer
-
-    typer.echo(text, err=True)
-
-
-def _quiet_stdout() -> None:
-    """After EPIPE on stdout: point it at /dev/null so the exit-time flush stays silent."""
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-    except (OSError, ValueError, AttributeError):  # io.UnsupportedOperation is both
-        pass
-
-
-@contextlib.contextmanager
-def _cli():
-    """UserError -> ``error: ...`` on stderr and exit 2; a closed stdout ends quietly."""
-    import typer
-
-    try:
-        yield
-    except UserError as exc:
-        _stderr(f"error: {exc}")
-        raise typer.Exit(2)
-    except BrokenPipeError:
-        _quiet_stdout()
-
-
-def _open(run) -> CanRun:
-    r = open_can_run(run)
-    for note in r.notes:
-        _stderr(note)
-    return r
-
-
-def _console():
-    from rich.console import Console
-
-    c = Console()
-    if not c.is_terminal:
-        c = Console(width=max(c.width, 150))
-    return c
-
-
-def _print_json(obj) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
-    sys.stdout.flush()
-
-
-def register(app) -> None:
-    """Add the ``can`` sub-app (list, dump, stats, export) to the typer ``app``."""
-    import typer
-
-    can_app = typer.Typer(name="can", no_args_is_help=True, add_completion=False,
-                          help="CAN traffic of a run: list IDs, dump frames (candump -L), "
-                               "timing statistics, export to .log/.asc/.blf/.trc/.csv.")
-    run_help = "run directory or its run.mcap (a file cut short by a crash is read up to the cut)"
-
-    @can_app.command("list")
-    def list_cmd(
-        run: pathlib.Path = typer.Argument(..., help=run_help, show_default=False, metavar="RUN"),
-        as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
-    ):
-        """One row per CAN ID: name, sender, count, rate, period jitter, bytes, share of bus time."""
-        with _cli():
-            res = can_list(_open(run))
-            if as_json:
-                _print_json(res.to_dict())
-            else:
-                render_list(res, _console())
-
-    @can_app.command("dump")
-    def dump_cmd(
-        run: pathlib.Path = typer.Argument(..., help=run_help, show_default=False, metavar="RUN"),
-        ids: Optional[List[str]] = typer.Option(None, "--id", help="only this CAN ID, hex (0x29) or "
-                                                "decimal (41); repeatable", show_default=False),
-        start: Optional[float] = typer.Option(None, "--start", help="from this log time (s, inclusive)"),
-        end: Optional[float] = typer.Option(None, "--end", help="up to this log time (s, exclusive)"),
-        decode: bool = typer.Option(False, "--decode", help="add the DBC-decoded signals (with units) "
-                                    "on a '# :: ' comment line after each frame"),
-    ):
-        """Frames in candump -L log format (readable by can-utils and cantools decode)."""
-        with _cli():
-            id_set = [parse_can_id(s) for s in ids] if ids else None
-            t0 = seconds_to_ns(start, "--start")
-            t1 = seconds_to_ns(end, "--end")
-            if t0 is not None and t1 is not None and t1 <= t0:
-                raise UserError(None, "--end", f"must be after --start ({end} <= {start})")
-            r = _open(run)
-            write_lines(dump_lines(r, id_set, t0, t1, decode))
-
-    @can_app.command("stats")
-    def stats_cmd(
-        run: pathlib.Path = typer.Argument(..., help=run_help, show_default=False, metavar="RUN"),
-        as_json: bool = typer.Option(False, "--json", help="print JSON (with the per-window series)"),
-        window_ms: float = typer.Option(10.0, "--window", help="bus-load window (ms)"),
-    ):
-        """Bus load per window, arbitration delays, worst-case latency per ID, errors, unknown IDs."""
-        with _cli():
-            if not (math.isfinite(window_ms) and window_ms > 0):
-                raise UserError(None, "--window", f"must be a positive number of ms, got {window_ms}")
-            res = can_stats(_open(run), round(window_ms * 1e6))
-            if as_json:
-                _print_json(res.to_dict())
-            else:
-                render_stats(res, _console())
-
-    @can_app.command("export")
-    def export_cmd(
-        run: pathlib.Path = typer.Argument(..., help=run_help, show_default=False, metavar="RUN"),
-        out: pathlib.Path = typer.Argument(..., help="output file; its suffix picks the format: "
-                                           + ", ".join(EXPORT_FORMATS), show_default=False, metavar="OUT"),
-    ):
-        """Write the frames with python-can's writer for OUT's suffix (.log .asc .blf .trc .csv)."""
-        with _cli():
-            suffix = out.suffix.lower()
-            if suffix not in EXPORT_FORMATS:  # before reading the run
-                raise UserError(out, None, f"unknown output format {suffix or '(no suffix)'!r}; "
-                                           f"supported: {', '.join(EXPORT_FORMATS)}")
-            res = export(_open(run), out)
-            typer.echo(render_export(res))
-
-    app.add_typer(can_app, name="can")

@@ -1,4 +1,4 @@
-"""`smctl compare`: fixed-point firmware vs its float shadow in one run, or two runs against each other.
+"""What `smctl compare` computes: fixed-point firmware vs its float shadow in one run, or two runs against each other.
 
 Two comparisons, both on the MCAP log contract (docs/mcap-layout.md):
 
@@ -15,238 +15,41 @@ Two comparisons, both on the MCAP log contract (docs/mcap-layout.md):
   where a time tolerance widens that band by how much A changes within ``+-time_tol``
   (the band is the envelope of ``a +- tol`` over the window, as SDI draws it).
 
-Both return report objects with ``to_dict()`` (the ``--json`` document); :func:`register` adds the
-command to a Typer app. Bad input raises :class:`~smctl.errors.UserError` (exit 2).
+Both read the log through :mod:`smctl.analysis.run` and return report objects with ``to_dict()``
+(the ``--json`` document); the tables are drawn by :mod:`smctl.cli.render`. Bad input raises
+:class:`~smctl.errors.UserError` (exit 2).
 """
 
 from __future__ import annotations
 
-import json
 import math
-import pathlib
 from dataclasses import asdict, dataclass, field
-from operator import itemgetter
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from smctl.errors import UserError
-from smctl.runlog.contract import (
-    AXIS_TOPIC,
-    RUN_METADATA,
-    SHADOW_LSB,
-    UNITS,
-    WS_UNITS,
-    is_workspace,
-    unit_of,
+from smctl.analysis.run import (
+    Run,
+    available_signals,
+    is_number,
+    load_run,
+    numeric_fields,
+    parse_signal,
+    read_columns,
+    split_signals,
 )
-from smctl.runlog.mcaplog import RunLog, RunLogError, open_run
+from smctl.errors import UserError
+from smctl.runlog.contract import AXIS_TOPIC, SHADOW_LSB, is_workspace, unit_of
 
 __all__ = [
     "ShadowReport",
     "ShadowSignal",
     "RunsReport",
     "SignalResult",
-    "Run",
-    "load_run",
-    "read_columns",
     "shadow_compare",
     "compare_runs",
-    "available_signals",
-    "parse_signal",
-    "register",
-    "UNITS",
-    "WS_UNITS",
-    "is_workspace",
+    "num_text",
 ]
-
-# --------------------------------------------------------------------------- reading
-
-
-@dataclass
-class Run:
-    """An opened run log with its ``smctl.run`` metadata decoded."""
-
-    arg: str  # as given by the user
-    log: RunLog
-    meta: dict  # smctl.run, values as stored (strings)
-    lsb: dict
-    spec: dict  # spec_resolved
-    t0_ns: int
-
-    @property
-    def path(self) -> pathlib.Path:
-        return self.log.path
-
-    @property
-    def name(self) -> str:
-        return str(self.spec.get("name") or self.log.path.parent.name)
-
-    def first(self, topic: str) -> Optional[dict]:
-        """First message of ``topic`` (None if the topic has none), cached."""
-        cache = self.__dict__.setdefault("_first", {})
-        if topic not in cache:
-            cache[topic] = _first_message(self.log, topic)
-        return cache[topic]
-
-    def warnings(self) -> List[str]:
-        if not self.log.truncated:
-            return []
-        why = self.log.truncation_reason or "no valid footer"
-        return [f"{self.log.path}: the log is cut short ({why}); using the messages that are there"]
-
-
-def _json_field(meta: dict, key: str, path, default):
-    raw = meta.get(key)
-    if raw is None:
-        return default
-    try:
-        return json.loads(raw)
-    except ValueError:
-        raise UserError(path, f"metadata smctl.run.{key}", f"is not valid JSON: {raw[:60]!r}") from None
-
-
-def load_run(run) -> Run:
-    """Open RUN (a run directory or its ``run.mcap``); raises :class:`UserError` if it can't be read."""
-    try:
-        log = open_run(run)
-        md = log.metadata()
-    except RunLogError as exc:
-        raise UserError(None, None, str(exc)) from None
-    meta = md.get(RUN_METADATA, {})
-    lsb = _json_field(meta, "lsb", log.path, {}) or {}
-    spec = _json_field(meta, "spec_resolved", log.path, {}) or {}
-    try:
-        t0_ns = int(meta.get("t0_ns", "0"))
-    except ValueError:
-        raise UserError(log.path, "metadata smctl.run.t0_ns",
-                        f"expected an integer, got {meta.get('t0_ns')!r}") from None
-    return Run(str(run), log, meta, lsb, spec, t0_ns)
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-class Columns:
-    """Messages of one topic as numpy columns: ``lt`` (log time, int64 ns) and ``col(name)``."""
-
-    __slots__ = ("topic", "lt", "fields", "_rows", "_cols", "first")
-
-    def __init__(self, topic, lt, rows, fields, first):
-        self.topic = topic
-        self.lt = lt
-        self.fields = fields  # tuple of field names gathered in _rows
-        self._rows = rows  # list of tuples (itemgetter output) or None
-        self._cols: Dict[str, np.ndarray] = {}
-        self.first = first  # first message (dict) or None
-
-    def __len__(self):
-        return len(self.lt)
-
-    def col(self, name: str) -> np.ndarray:
-        c = self._cols.get(name)
-        if c is None:
-            if not self._rows:
-                c = np.empty(0)
-            elif len(self.fields) == 1:
-                c = np.array(self._rows, dtype=float)
-            else:
-                j = self.fields.index(name)
-                c = np.fromiter(map(itemgetter(j), self._rows), float, len(self._rows))
-            self._cols[name] = c
-        return c
-
-    def time_s(self, t0_ns: int) -> np.ndarray:
-        """Experiment time in s: the ``t`` field when logged, else (log_time - t0) / 1e9."""
-        if "t" in self.fields:
-            return self.col("t")
-        return (self.lt - t0_ns) / 1e9
-
-
-class _Acc:
-    """Accumulates one topic's messages: log times, and rows of the wanted fields."""
-
-    __slots__ = ("topic", "fields", "lts", "buf", "rows", "first", "get")
-
-    def __init__(self, topic, fields):
-        self.topic = topic
-        self.fields = None if fields is None else tuple(dict.fromkeys(fields))
-        self.lts: List[int] = []
-        self.buf: List[bytes] = []  # payloads not decoded yet
-        self.rows: list = []
-        self.first = None
-        self.get = None
-
-    def flush(self, log: RunLog) -> None:
-        buf = self.buf
-        if not buf:
-            return
-        self.buf = []
-        # one json.loads over the batch as a JSON array: the C parser does all the work
-        try:
-            objs = json.loads(b"[" + b",".join(buf) + b"]")
-            if len(objs) != len(buf):  # a payload that is not one JSON value
-                raise ValueError
-        except ValueError:
-            objs = []
-            for i, payload in enumerate(buf):
-                try:
-                    objs.append(json.loads(payload))
-                except ValueError as exc:
-                    n = len(self.lts) - len(buf) + i
-                    raise UserError(log.path, self.topic,
-                                    f"message at log time {self.lts[n]} ns is not JSON: {exc}") from None
-        if self.first is None:
-            self.first = objs[0] if isinstance(objs[0], dict) else {}
-            if self.fields is None:
-                self.fields = tuple(k for k, v in self.first.items() if isinstance(v, (int, float)))
-            if self.fields:
-                self.get = itemgetter(*self.fields)
-        if not self.fields:
-            return
-        try:
-            rows = list(map(self.get, objs))
-        except (KeyError, TypeError):  # a message without some field: NaN there
-            rows = [self.get(m) if isinstance(m, dict) and all(f in m for f in self.fields) else
-                    tuple(m.get(f, math.nan) if isinstance(m, dict) else math.nan for f in self.fields)
-                    for m in objs]
-            if len(self.fields) == 1:
-                rows = [r[0] if isinstance(r, tuple) else r for r in rows]
-        self.rows.extend(rows)
-
-
-def read_columns(log: RunLog, wanted: Dict[str, Optional[Sequence[str]]], batch: int = 4096) -> Dict[str, Columns]:
-    """Read the topics in ``wanted`` (topic -> fields, or None for every numeric/bool field).
-
-    One pass over the file; payloads are decoded in batches; a field missing from a message
-    reads as NaN. Topics not in the log are left out of the result.
-    """
-    present = log.topics()
-    accs = {t: _Acc(t, wanted[t]) for t in wanted if t in present}
-    if accs:
-        for topic, lt, payload in log.raw_messages(list(accs)):
-            acc = accs[topic]
-            acc.lts.append(lt)
-            acc.buf.append(payload)
-            if len(acc.buf) >= batch:
-                acc.flush(log)
-        for acc in accs.values():
-            acc.flush(log)
-    return {
-        t: Columns(t, np.array(a.lts, dtype=np.int64), a.rows or None, a.fields or (), a.first)
-        for t, a in accs.items()
-    }
-
-
-def _numeric_fields(first: Optional[dict]) -> List[str]:
-    return [k for k, v in (first or {}).items() if _is_number(v)]
-
-
-def _first_message(log: RunLog, topic: str) -> Optional[dict]:
-    for _t, _lt, msg in log.messages(topic):
-        return msg if isinstance(msg, dict) else None
-    return None
 
 
 def _finite_max(x: np.ndarray) -> Tuple[float, int]:
@@ -267,6 +70,17 @@ def _num(v):
         return None
     v = float(v)
     return v if math.isfinite(v) else None
+
+
+def num_text(v, digits=4) -> str:
+    """``v`` in ``digits`` significant digits for reports: ``-`` for None, ``nan``, ``0``."""
+    if v is None:
+        return "-"
+    if isinstance(v, float) and math.isnan(v):
+        return "nan"
+    if v == 0:
+        return "0"
+    return f"{v:.{digits}g}"
 
 
 # --------------------------------------------------------------------------- shadow comparison
@@ -362,7 +176,7 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
             firsts[topic] = r.first(topic)
     for a in axes:
         ffix, fflo = firsts[f"/axis{a}/fixed"], firsts[f"/axis{a}/float"]
-        common = [k for k in _numeric_fields(ffix) if k != "t" and k in set(_numeric_fields(fflo))]
+        common = [k for k in numeric_fields(ffix) if k != "t" and k in set(numeric_fields(fflo))]
         # the usual three first, in the contract's order, then any other common field
         common = [k for k in want_float if k in common] + [k for k in common if k not in want_float]
         wanted[f"/axis{a}/fixed"] = (["t"] if ffix and "t" in ffix else []) + common
@@ -386,7 +200,7 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
             n = len(d)
             lsb_field = SHADOW_LSB.get(sig, f"{sig}_raw")
             lsb = r.lsb.get(lsb_field)
-            lsb = float(lsb) if _is_number(lsb) and lsb > 0 else None
+            lsb = float(lsb) if is_number(lsb) and lsb > 0 else None
             if lsb is None:
                 lsb_field = None
             if n:
@@ -419,11 +233,11 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
         bad = [s for s in irefs if s.max_lsb is None or not (s.max_lsb <= tolerance_lsb)]
         within = not bad
         verdict = "within" if within else "OUT of"
-        note = (f"base: measured: current reference {verdict} tolerance: max {_g(worst.max_lsb)} LSB "
-                f"(axis {worst.axis}, t = {_g(worst.max_at)} s) vs {_g(tolerance_lsb)} LSB")
+        note = (f"base: measured: current reference {verdict} tolerance: max {num_text(worst.max_lsb)} LSB "
+                f"(axis {worst.axis}, t = {num_text(worst.max_at)} s) vs {num_text(tolerance_lsb)} LSB")
     else:
         worst = max(irefs, key=lambda s: s.max_lsb or 0.0) if irefs else None
-        drift = f"max {_g(worst.max_lsb)} LSB at t = {_g(worst.max_at)} s" if worst else "nothing to report"
+        drift = f"max {num_text(worst.max_lsb)} LSB at t = {num_text(worst.max_at)} s" if worst else "nothing to report"
         why = ("the fixed-point law integrates its own previous output, so the shadow may drift"
                if base != "measured" else f"law {law}: no LSB bound applies")
         note = f"base: {base or 'unknown'}: {why}; difference reported, not judged ({drift})"
@@ -482,51 +296,6 @@ class RunsReport:
             for k in ("max_abs", "max_at", "a_at", "b_at", "tolerance_at", "first_out_at", "worst_excess"):
                 s[k] = _num(s[k])
         return d
-
-
-def parse_signal(name: str) -> Tuple[str, str]:
-    """``/topic.field`` -> (topic, field); raises UserError."""
-    s = name.strip()
-    if not s.startswith("/") or "." not in s:
-        raise UserError(None, "--signals", f"expected /topic.field (e.g. /axis0/plant.position), got {name!r}")
-    topic, _, fld = s.rpartition(".")
-    if not topic or not fld:
-        raise UserError(None, "--signals", f"expected /topic.field (e.g. /axis0/plant.position), got {name!r}")
-    return topic, fld
-
-
-def _split_signals(signals: Optional[Iterable[str]]) -> Optional[List[str]]:
-    if signals is None:
-        return None
-    out = []
-    for s in signals:
-        out.extend(p for p in (x.strip() for x in str(s).split(",")) if p)
-    return list(dict.fromkeys(out)) or None
-
-
-def _axis_topics(topics: Iterable[str]) -> List[str]:
-    def key(t):
-        m = AXIS_TOPIC.match(t)
-        return int(m.group(1)), ("plant", "fixed", "float").index(m.group(2))
-
-    return sorted((t for t in topics if AXIS_TOPIC.match(t)), key=key)
-
-
-def available_signals(*runs: Run, topics: Optional[Iterable[str]] = None) -> List[str]:
-    """``/topic.field`` of every numeric field (not ``t``) that all ``runs`` log on ``topics``
-    (default: the ``/axisN/plant|fixed|float`` topics)."""
-    common = set(runs[0].log.topics())
-    for r in runs[1:]:
-        common &= set(r.log.topics())
-    names = _axis_topics(common) if topics is None else [t for t in topics if t in common]
-    out = []
-    for topic in names:
-        fields = None
-        for r in runs:
-            f = _numeric_fields(r.first(topic))
-            fields = f if fields is None else [x for x in fields if x in set(f)]
-        out.extend(f"{topic}.{f}" for f in fields or [] if f != "t")
-    return out
 
 
 def _range_extreme(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, fn) -> np.ndarray:
@@ -591,7 +360,7 @@ def compare_runs(run_a, run_b, signals: Optional[Iterable[str]] = None, abs_tol:
     abs_tol = _check_tol("--abs-tol", abs_tol)
     rel_tol = _check_tol("--rel-tol", rel_tol)
     time_tol = _check_tol("--time-tol", time_tol)
-    names = _split_signals(signals)
+    names = split_signals(signals)
     parsed = [parse_signal(s) for s in names] if names else None
     ra = run_a if isinstance(run_a, Run) else load_run(run_a)
     rb = run_b if isinstance(run_b, Run) else load_run(run_b)
@@ -633,7 +402,7 @@ def compare_runs(run_a, run_b, signals: Optional[Iterable[str]] = None, abs_tol:
         if topic not in need:
             fa, fb = ra.first(topic) or {}, rb.first(topic) or {}
             # the message's experiment time when both log it, else log_time
-            need[topic] = ["t"] if _is_number(fa.get("t")) and _is_number(fb.get("t")) else []
+            need[topic] = ["t"] if is_number(fa.get("t")) and is_number(fb.get("t")) else []
         if fld not in need[topic]:
             need[topic].append(fld)
     ca = read_columns(ra.log, need)
@@ -700,130 +469,3 @@ def _compare_signal(name, unit, tA, a, tB, b, abs_tol, rel_tol, time_tol) -> Sig
         name, unit, int(len(ti)), nA, nB, mx, float(ti[k]), float(ai[k]), float(bi[k]), float(eff[k]),
         int(len(out)), float(ti[out[0]]) if len(out) else None, excess, len(out) == 0, note,
     )
-
-
-# --------------------------------------------------------------------------- rendering
-
-
-def _g(v, digits=4) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float) and math.isnan(v):
-        return "nan"
-    if v == 0:
-        return "0"
-    return f"{v:.{digits}g}"
-
-
-def _u(v, unit) -> str:
-    s = _g(v)
-    return f"{s} {unit}" if unit and unit != "-" and s not in ("-", "nan") else s
-
-
-def render_shadow(console, rep: ShadowReport) -> None:
-    from rich import box
-    from rich.table import Table
-
-    table = Table(title=f"{rep.spec_name}: fixed-point ({rep.law}) vs float shadow", box=box.SIMPLE_HEAD,
-                  collapse_padding=True, pad_edge=False)
-    several = len({s.axis for s in rep.signals}) > 1
-    for col in ("signal", "unit", "max |diff|", "RMS", "at t (s)", "max LSB", "RMS LSB", "bits"):
-        table.add_column(col, justify="left" if col in ("signal", "unit") else "right", no_wrap=True)
-    for s in rep.signals:
-        name = f"axis{s.axis}.{s.signal}" if several else s.signal
-        table.add_row(name, s.unit, _g(s.max_abs), _g(s.rms), _g(s.max_at), _g(s.max_lsb), _g(s.rms_lsb),
-                      _g(s.bits, 3))
-    console.print(table)
-    lsbs = {}
-    for s in rep.signals:
-        if s.lsb:
-            lsbs.setdefault(s.signal, f"{s.signal} {_g(s.lsb)} {s.unit} ({s.lsb_field})")
-    if lsbs:
-        console.print("LSB: " + ", ".join(lsbs.values()), markup=False, highlight=False, soft_wrap=True)
-    if rep.enforced:
-        mark = "[green]ok[/green]" if rep.within else "[red]FAIL[/red]"
-    else:
-        mark = "[yellow]drift[/yellow]"
-    console.print(f"{mark}: ", end="")
-    console.print(rep.note, markup=False, highlight=False, soft_wrap=True)
-
-
-def render_runs(console, rep: RunsReport) -> None:
-    from rich import box
-    from rich.table import Table
-
-    tol = f"abs {_g(rep.abs_tol)}, rel {_g(rep.rel_tol)}, time {_g(rep.time_tol)} s"
-    table = Table(title="A vs B (B interpolated onto A's times)", box=box.SIMPLE_HEAD, pad_edge=False,
-                  collapse_padding=True)
-    for col in ("signal", "max |diff|", "at t", "tolerance", "out", "result"):
-        table.add_column(col, justify="left" if col == "signal" else "right", no_wrap=col != "signal")
-    for s in rep.signals:
-        res = "[green]within[/green]" if s.within else "[red]out[/red]"
-        table.add_row(s.signal, _u(s.max_abs, s.unit), _u(s.max_at, "s"), _u(s.tolerance_at, s.unit),
-                      str(s.out_points), res)
-    console.print(f"A: {rep.run_a}\nB: {rep.run_b}", markup=False, highlight=False, soft_wrap=True)
-    console.print(table)
-    pts = sorted({s.points for s in rep.signals})
-    console.print(f"tolerance |A - B| <= max(abs, rel*|A|), band widened by A's change within +-time: {tol}; "
-                  f"'out' counts aligned points out of tolerance ({'/'.join(map(str, pts))} compared)",
-                  markup=False, highlight=False, soft_wrap=True)
-    for s in rep.signals:
-        if s.note:
-            console.print(f"note: {s.signal}: {s.note}", markup=False, highlight=False, soft_wrap=True)
-    n_out = sum(not s.within for s in rep.signals)
-    if n_out:
-        console.print(f"[red]{n_out} of {len(rep.signals)} signals out of tolerance[/red]")
-    else:
-        console.print(f"[green]all {len(rep.signals)} signals within tolerance[/green]")
-
-
-# --------------------------------------------------------------------------- command
-
-
-def register(app) -> None:
-    """Add ``smctl compare`` to the Typer ``app``."""
-    import typer
-    from rich.console import Console
-
-    @app.command()
-    def compare(
-        runs: List[pathlib.Path] = typer.Argument(..., metavar="RUN [RUN_B]", help="RUN (shadow comparison) or RUN_A RUN_B: run directories or run.mcap files"),
-        tolerance_lsb: Optional[float] = typer.Option(None, "--tolerance-lsb", help="RUN: allowed max |fixed - float| of the current reference, in LSB (default 1)"),
-        signals: Optional[List[str]] = typer.Option(None, "--signals", help="RUN_A RUN_B: /topic.field to compare (repeat, or comma-separated; default every numeric field of /axisN/plant|fixed|float)"),
-        abs_tol: Optional[float] = typer.Option(None, "--abs-tol", help="RUN_A RUN_B: absolute tolerance, in the signal's unit (default 0)"),
-        rel_tol: Optional[float] = typer.Option(None, "--rel-tol", help="RUN_A RUN_B: relative tolerance, fraction of |A| (default 0)"),
-        time_tol: Optional[float] = typer.Option(None, "--time-tol", help="RUN_A RUN_B: time tolerance, s (default 0)"),
-        as_json: bool = typer.Option(False, "--json", help="print one JSON document instead of a table"),
-    ):
-        """Compare the fixed-point law with its float shadow (one RUN), or two runs signal by signal.
-
-        Exit 0 within tolerance, 1 out of tolerance, 2 bad input.
-        """
-        out = Console()
-        err = Console(stderr=True)
-        try:
-            if len(runs) == 1:
-                for opt, v in (("--signals", signals), ("--abs-tol", abs_tol), ("--rel-tol", rel_tol),
-                               ("--time-tol", time_tol)):
-                    if v:
-                        raise UserError(None, opt, "applies to a comparison of two runs (RUN_A RUN_B)")
-                rep = shadow_compare(runs[0], 1.0 if tolerance_lsb is None else tolerance_lsb)
-            elif len(runs) == 2:
-                if tolerance_lsb is not None:
-                    raise UserError(None, "--tolerance-lsb", "applies to the shadow comparison of one RUN")
-                rep = compare_runs(runs[0], runs[1], signals, abs_tol, rel_tol, time_tol)
-            else:
-                raise UserError(None, "RUN", f"expected RUN or RUN_A RUN_B, got {len(runs)} paths")
-        except UserError as exc:
-            err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
-            raise typer.Exit(2)
-        for w in rep.warnings:
-            err.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
-        if as_json:
-            print(json.dumps(rep.to_dict(), indent=2, allow_nan=False))
-        elif isinstance(rep, ShadowReport):
-            render_shadow(out, rep)
-        else:
-            render_runs(out, rep)
-        if rep.exit_code:
-            raise typer.Exit(rep.exit_code)

@@ -40,8 +40,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Optional
 
-import typer
-
 from smctl.errors import UserError
 from smctl.sweep.plots import OVERLAY_JOBS
 
@@ -530,7 +528,8 @@ def spread(rows, metrics):
     return out
 
 
-def _fmt(v):
+def format_value(v):
+    """A row value as the report writes it: ``-`` for None, 4 significant digits for a float."""
     if v is None:
         return "-"
     if isinstance(v, float):
@@ -559,7 +558,7 @@ def _monotonic(sweep, rows, metric, path, direction):
             good = all(b < a for a, b in pairs) if direction == "decreasing" else all(b > a for a, b in pairs)
         ok &= good
         where = (" with " + ", ".join(f"{c} = {k}" for c, k in zip(others, key))) if others else ""
-        details.append(f"{metric} at {path} = {', '.join(_fmt(x) for x in xs)}: {', '.join(_fmt(y) for y in ys)}{where}")
+        details.append(f"{metric} at {path} = {', '.join(format_value(x) for x in xs)}: {', '.join(format_value(y) for y in ys)}{where}")
     if not details:
         return {"name": name, "ok": False, "detail": f"no two points differ only in {path}"}
     return {"name": name, "ok": ok, "detail": "; ".join(details)}
@@ -570,9 +569,9 @@ def _every(rows, metric, limit, kind):
     bad = [(d, v) for d, v in vals if not _num(v) or (v > limit if kind == "max" else v < limit)]
     nums = [v for _, v in vals if _num(v)]
     worst = (max(nums) if kind == "max" else min(nums)) if nums else None
-    detail = f"worst {_fmt(worst)} (limit {_fmt(limit)})"
+    detail = f"worst {format_value(worst)} (limit {format_value(limit)})"
     if bad:
-        detail += "; not met by " + ", ".join(f"{d} ({_fmt(v)})" for d, v in bad[:5]) + (" ..." if len(bad) > 5 else "")
+        detail += "; not met by " + ", ".join(f"{d} ({format_value(v)})" for d, v in bad[:5]) + (" ..." if len(bad) > 5 else "")
     return {"name": f"{metric}_{kind}", "ok": not bad, "detail": detail}
 
 
@@ -656,81 +655,3 @@ def _report(sweep, out_dir, results, interrupted, desc, wall0, plots, plot_pool=
     os.replace(tmp, out_dir / "sweep.json")
     result.files.append("sweep.json")
     return result
-
-
-def print_report(console, result: SweepResult):
-    from rich.table import Table
-
-    sweep = result.sweep
-    rows = result.rows
-    counts = {}
-    for r in rows:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
-    state = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
-    title = f"sweep {sweep.name}: {len(rows)} points ({sweep.spec.mode}) on {result.executor}: {state}"
-    varying = [c for c in sweep.columns if len({repr(r.get(c)) for r in rows}) > 1]
-    fixed = [c for c in sweep.columns if c not in varying]
-    if fixed and rows:
-        console.print("same for every point: " + ", ".join(f"{c} = {_fmt(rows[0].get(c))}" for c in fixed),
-                      markup=False, highlight=False)
-    table = Table(title=title)
-    cols = ["#"] + varying + sweep.metrics + ["status"]
-    for c in cols:
-        table.add_column(c, justify="left" if c == "status" else "right")
-    shown = rows if len(rows) <= 60 else rows[:50]
-    for r in shown:
-        table.add_row(str(r["index"]), *[_fmt(r.get(c)) for c in varying + sweep.metrics], r["status"])
-    console.print(table)
-    if len(shown) < len(rows):
-        console.print(f"  ... {len(rows) - len(shown)} more points in sweep.csv")
-    for r in rows:
-        if r["status"] != "ok":
-            console.print(f"  {r['run_dir']} {r['status']}: {r['error']}", markup=False, highlight=False)
-    if result.spread:
-        st = Table(title="spread over the points")
-        for c in ("metric", "min", "median", "max", "n"):
-            st.add_column(c, justify="left" if c == "metric" else "right")
-        for m, s in result.spread.items():
-            st.add_row(m, _fmt(s["min"]), _fmt(s["median"]), _fmt(s["max"]), str(s["n"]))
-        console.print(st)
-    for a in result.assertions:
-        mark = "ok  " if a["ok"] else "FAIL"
-        console.print(f"  {mark} {a['name']}: {a['detail']}", markup=False, highlight=False)
-    console.print(f"sweep directory: {result.out_dir} ({', '.join(result.files)}, "
-                  f"{sweep.point_dir_name(0)}..{sweep.point_dir_name(len(rows) - 1)}/); {result.wall_s:.1f} s",
-                  markup=False, highlight=False)
-
-
-# --------------------------------------------------------------------------- CLI
-
-
-def sweep_command(
-    sweep: pathlib.Path = typer.Argument(..., help="sweep spec (YAML)"),
-    workers: Optional[int] = typer.Option(None, "--workers", help="local worker processes (default: os.cpu_count())"),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler",
-                                            help="dask.distributed scheduler address, e.g. tcp://127.0.0.1:8786"),
-    out_dir: Optional[pathlib.Path] = typer.Option(None, "--out", help="sweep directory (default results/<sweep>/<UTC time>/)"),
-):
-    """Run a sweep (grid, zip or Monte-Carlo) of an experiment over a process pool or a dask cluster."""
-    from rich.console import Console
-
-    err = Console(stderr=True)
-    old = signal.getsignal(signal.SIGINT)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        result = run_sweep(sweep, workers=workers, scheduler=scheduler, out=out_dir)
-    except UserError as exc:
-        err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
-        raise typer.Exit(2)
-    finally:
-        signal.signal(signal.SIGINT, old)
-    print_report(Console() if sys.stdout.isatty() else Console(width=200), result)
-    if result.interrupted:
-        err.print("interrupted: finished points are kept in sweep.csv; the others are marked interrupted/cancelled")
-    if result.exit_code:
-        raise typer.Exit(result.exit_code)
-
-
-def register(app: typer.Typer) -> None:
-    """Add ``smctl sweep`` to the CLI: ``register(app)`` in smctl/cli.py."""
-    app.command("sweep")(sweep_command)

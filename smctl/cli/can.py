@@ -1,0 +1,129 @@
+"""`smctl can list|dump|stats|export`: the CAN traffic of a run (:mod:`smctl.analysis.can_traffic`)."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import sys
+from typing import List, Optional
+
+import typer
+
+from smctl.analysis.export_formats import EXPORT_FORMATS
+from smctl.cli import console, stderr, user_errors
+from smctl.errors import UserError
+
+can_app = typer.Typer(name="can", no_args_is_help=True, add_completion=False,
+                      help="CAN traffic of a run: list IDs, dump frames (candump -L), "
+                           "timing statistics, export to .log/.asc/.blf/.trc/.csv.")
+RUN_HELP = "run directory or its run.mcap (a file cut short by a crash is read up to the cut)"
+
+
+def _open(run):
+    """The run opened for the CAN commands; its notes (cut short, no frames, no bit time) on stderr."""
+    from smctl.analysis.can_traffic import open_can_run
+
+    r = open_can_run(run)
+    for note in r.notes:
+        stderr(note)
+    return r
+
+
+def _table_console():
+    """stdout for the tables, at least 150 columns wide when it is not a terminal."""
+    c = console()
+    if not c.is_terminal:
+        c = console(width=max(c.width, 150))
+    return c
+
+
+def _print_json(obj) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
+    sys.stdout.flush()
+
+
+@can_app.command("list")
+def list_cmd(
+    run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
+):
+    """One row per CAN ID: name, sender, count, rate, period jitter, bytes, share of bus time."""
+    with user_errors():
+        from smctl.analysis.can_traffic import can_list
+
+        res = can_list(_open(run))
+        if as_json:
+            _print_json(res.to_dict())
+        else:
+            from smctl.cli.render import print_can_list
+
+            print_can_list(_table_console(), res)
+
+
+@can_app.command("dump")
+def dump_cmd(
+    run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
+    ids: Optional[List[str]] = typer.Option(None, "--id", help="only this CAN ID, hex (0x29) or "
+                                            "decimal (41); repeatable", show_default=False),
+    start: Optional[float] = typer.Option(None, "--start", help="from this log time (s, inclusive)"),
+    end: Optional[float] = typer.Option(None, "--end", help="up to this log time (s, exclusive)"),
+    decode: bool = typer.Option(False, "--decode", help="add the DBC-decoded signals (with units) "
+                                "on a '# :: ' comment line after each frame"),
+):
+    """Frames in candump -L log format (readable by can-utils and cantools decode)."""
+    with user_errors():
+        from smctl.analysis.can_traffic import dump_lines, parse_can_id, seconds_to_ns, write_lines
+
+        id_set = [parse_can_id(s) for s in ids] if ids else None
+        t0 = seconds_to_ns(start, "--start")
+        t1 = seconds_to_ns(end, "--end")
+        if t0 is not None and t1 is not None and t1 <= t0:
+            raise UserError(None, "--end", f"must be after --start ({end} <= {start})")
+        r = _open(run)
+        write_lines(dump_lines(r, id_set, t0, t1, decode))
+
+
+@can_app.command("stats")
+def stats_cmd(
+    run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON (with the per-window series)"),
+    window_ms: float = typer.Option(10.0, "--window", help="bus-load window (ms)"),
+):
+    """Bus load per window, arbitration delays, worst-case latency per ID, errors, unknown IDs."""
+    with user_errors():
+        from smctl.analysis.can_traffic import can_stats
+
+        if not (math.isfinite(window_ms) and window_ms > 0):
+            raise UserError(None, "--window", f"must be a positive number of ms, got {window_ms}")
+        res = can_stats(_open(run), round(window_ms * 1e6))
+        if as_json:
+            _print_json(res.to_dict())
+        else:
+            from smctl.cli.render import print_can_stats
+
+            print_can_stats(_table_console(), res)
+
+
+@can_app.command("export")
+def export_cmd(
+    run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
+    out: pathlib.Path = typer.Argument(..., help="output file; its suffix picks the format: "
+                                       + ", ".join(EXPORT_FORMATS), show_default=False, metavar="OUT"),
+):
+    """Write the frames with python-can's writer for OUT's suffix (.log .asc .blf .trc .csv)."""
+    with user_errors():
+        from smctl.analysis.can_traffic import export
+        from smctl.cli.render import export_line
+
+        suffix = out.suffix.lower()
+        if suffix not in EXPORT_FORMATS:  # before reading the run
+            raise UserError(out, None, f"unknown output format {suffix or '(no suffix)'!r}; "
+                                       f"supported: {', '.join(EXPORT_FORMATS)}")
+        res = export(_open(run), out)
+        typer.echo(export_line(res))
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``can`` sub-app (list, dump, stats, export) to the Typer ``app``."""
+    app.add_typer(can_app, name="can")

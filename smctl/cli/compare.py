@@ -1,0 +1,58 @@
+"""`smctl compare`: the firmware against its float shadow in one run, or two runs signal by signal
+(:mod:`smctl.analysis.compare`)."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+from typing import List, Optional
+
+import typer
+
+from smctl.cli import console, stderr, user_errors
+from smctl.errors import UserError
+
+
+def compare(
+    runs: List[pathlib.Path] = typer.Argument(..., metavar="RUN [RUN_B]", help="RUN (shadow comparison) or RUN_A RUN_B: run directories or run.mcap files"),
+    tolerance_lsb: Optional[float] = typer.Option(None, "--tolerance-lsb", help="RUN: allowed max |fixed - float| of the current reference, in LSB (default 1)"),
+    signals: Optional[List[str]] = typer.Option(None, "--signals", help="RUN_A RUN_B: /topic.field to compare (repeat, or comma-separated; default every numeric field of /axisN/plant|fixed|float)"),
+    abs_tol: Optional[float] = typer.Option(None, "--abs-tol", help="RUN_A RUN_B: absolute tolerance, in the signal's unit (default 0)"),
+    rel_tol: Optional[float] = typer.Option(None, "--rel-tol", help="RUN_A RUN_B: relative tolerance, fraction of |A| (default 0)"),
+    time_tol: Optional[float] = typer.Option(None, "--time-tol", help="RUN_A RUN_B: time tolerance, s (default 0)"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON document instead of a table"),
+):
+    """Compare the fixed-point law with its float shadow (one RUN), or two runs signal by signal.
+
+    Exit 0 within tolerance, 1 out of tolerance, 2 bad input.
+    """
+    with user_errors():
+        from smctl.analysis.compare import ShadowReport, compare_runs, shadow_compare
+
+        if len(runs) == 1:
+            for opt, v in (("--signals", signals), ("--abs-tol", abs_tol), ("--rel-tol", rel_tol),
+                           ("--time-tol", time_tol)):
+                if v:
+                    raise UserError(None, opt, "applies to a comparison of two runs (RUN_A RUN_B)")
+            rep = shadow_compare(runs[0], 1.0 if tolerance_lsb is None else tolerance_lsb)
+        elif len(runs) == 2:
+            if tolerance_lsb is not None:
+                raise UserError(None, "--tolerance-lsb", "applies to the shadow comparison of one RUN")
+            rep = compare_runs(runs[0], runs[1], signals, abs_tol, rel_tol, time_tol)
+        else:
+            raise UserError(None, "RUN", f"expected RUN or RUN_A RUN_B, got {len(runs)} paths")
+        for w in rep.warnings:
+            stderr(f"warning: {w}")
+        if as_json:
+            print(json.dumps(rep.to_dict(), indent=2, allow_nan=False))
+        else:
+            from smctl.cli.render import print_runs_report, print_shadow_report
+
+            (print_shadow_report if isinstance(rep, ShadowReport) else print_runs_report)(console(), rep)
+    if rep.exit_code:
+        raise typer.Exit(rep.exit_code)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``smctl compare`` to the Typer ``app``."""
+    app.command()(compare)

@@ -1,0 +1,329 @@
+"""The tables and lines the commands print (rich): run summary, validate reports, compare reports,
+can list/stats, sweep report. Every function takes the data a library returned and a console."""
+
+from __future__ import annotations
+
+from rich import box
+from rich.table import Table
+
+
+# --------------------------------------------------------------------------- run and validate
+
+
+def fmt(v, unit="", digits=4):
+    """A summary value: ``-`` for None, yes/no, a float in ``digits`` significant digits, with its unit."""
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}{(' ' + unit) if unit else ''}"
+    return f"{v}{(' ' + unit) if unit else ''}"
+
+
+def summary_rows(summary, spec):
+    """Rows (metric, value, note) of the summary table of `smctl run`."""
+    m = summary["metrics"]
+    if spec.workspace is not None:
+        return ws_summary_rows(m, spec)
+    rows = [
+        ("late max error", fmt(m.get("late_error_max"), "rad"), f"|x1ref - x1| for t >= {spec.metrics.late_start} s"),
+        ("steady-state error", fmt(m.get("steady_state_error"), "rad"), "|mean error| in the same window"),
+        ("reached manifold", fmt(m.get("reached")), f"|sigma| <= {spec.metrics.reach_band} rad/s"),
+        ("reaching time", fmt(m.get("reaching_time"), "s"), ""),
+        ("sigma RMS after reaching", fmt(m.get("sigma_rms_after_reaching"), "rad/s"), ""),
+        ("overshoot", fmt(m.get("overshoot"), "%"), ""),
+        ("control total variation", fmt(m.get("control_tv_per_s"), "A/s"), "sum |du| per second"),
+        ("control HF RMS", fmt(m.get("control_hf_rms"), "A"), f"above {spec.metrics.hf_cutoff} Hz"),
+        ("fixed vs float max |d iref|", fmt(m.get("fixed_float_max_diff"), "A"),
+         f"{fmt(m.get('fixed_float_max_lsb'), 'LSB')} at t = {fmt(m.get('fixed_float_max_at'), 's')}"),
+        ("CAN frames", fmt(m.get("frames")), f"{fmt(m.get('frames_during_run'))} during the experiment"),
+        ("bus load", fmt(m.get("bus_load_percent"), "%", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"),
+    ]
+    return rows
+
+
+def ws_summary_rows(m, spec):
+    """The summary rows of a work-space run (x | y in each row)."""
+    rows = []
+    dirs = m.get("directions") or [{}, {}]
+    def both(key, unit="", digits=4):
+        return " | ".join(fmt(d.get(key), unit, digits) for d in dirs)
+    rows.append(("contacts (x | y)", both("contacts"), ""))
+    rows.append(("force max", both("force_max", "N"), "contact force pushing out of the wall"))
+    rows.append(("force overshoot", both("force_overshoot", "%"), f"within {spec.workspace.force_settle} s of each contact"))
+    rows.append(("force error settled", both("force_error_settled", "N"), "|F - F_ref| on the settled force branch"))
+    rows.append(("mass change force dev", both("mass_change_force_dev", "N"), "0.5 s after each mass change"))
+    rows.append(("wall step force dev", both("wall_step_force_dev", "N"), "0.5 s after the other direction's wall steps"))
+    rows.append(("position overshoot", both("position_overshoot", "m"), "tip ahead of its reference while tracking"))
+    rows.append(("branch switches", both("branch_switches"), "tracking <-> force"))
+    rows.append(("branch transitions", both("branch_episodes"), "switches < 50 ms apart counted once"))
+    rows.append(("current TV, force settled", both("control_tv_settled", "A/s"), "chattering in force control"))
+    if any("impedance_residual" in d for d in dirs):
+        rows.append(("impedance force", both("impedance_force", "N"), "world force at rest"))
+        rows.append(("impedance displacement", both("impedance_displacement", "m"), "x - x_ref at rest"))
+        rows.append(("impedance residual", both("impedance_residual", "N"), "|F - D (x - x_ref)|"))
+    rows.append(("joint current TV", both("control_tv_per_s", "A/s"), "joint 1 | joint 2"))
+    rows.append(("fixed vs float max |d iref|", both("fixed_float_max_diff", "A"), both("fixed_float_max_lsb", "LSB")))
+    rows.append(("CAN frames", fmt(m.get("frames")), f"{fmt(m.get('frames_during_run'))} during the experiment"))
+    rows.append(("bus load", fmt(m.get("bus_load_percent"), "%", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"))
+    return rows
+
+
+def print_summary(console, summary, spec, run_dir):
+    """The table, the assertions and the run directory printed by `smctl run`."""
+    table = Table(title=f"{spec.name} ({summary['law']} on {summary['controller']}): {summary['status']}")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    table.add_column("note")
+    for row in summary_rows(summary, spec):
+        table.add_row(*row)
+    console.print(table)
+    for a in summary["assertions"]:
+        mark = "ok  " if a["ok"] else "FAIL"
+        console.print(f"  {mark} {a['name']}: {fmt(a['value'])} (limit {fmt(a['limit'])})")
+    console.print(f"run directory: {run_dir}")
+
+
+def validate_report(spec, res):
+    """Rows of derived quantities for `smctl validate`."""
+    rows = []
+    if spec.workspace is not None:
+        c = spec.workspace.controller
+        rows.append(("law", f"work-space controller (eq. 48) on {res.runs_on}: "
+                            + ", ".join(f"{'xy'[i]} {d.mode}" for i, d in enumerate(spec.workspace.directions))))
+        rows.append(("T", f"{c.T:g} s ({res.T_ns} ns), {res.n_ticks} ticks"))
+        for i in range(2):
+            rows.append((f"closed-loop poles {'xy'[i]}: tracking, force", f"{1 - c.T * c.d[i]:.6g}, {1 - c.T * c.d_force[i]:.6g}"))
+            rows.append((f"stable gain ratio r in {'xy'[i]} (tracking, force)",
+                         f"0 < r < {4 / (2 + c.T * c.d[i]):.4g}, 0 < r < {4 / (2 + c.T * c.d_force[i]):.4g}"))
+        rows += _register_rows(res.axes[0].compiled, "")
+    else:
+        for ax_res, ax in zip(res.axes, spec.axes):
+            c = ax.controller
+            p = f"axis {ax_res.index} " if len(res.axes) > 1 else ""
+            rows.append((f"{p}law", f"{c.law} on {res.runs_on} (firmware runs {ax_res.firmware_law}, node {ax_res.node_id})"))
+            rows.append((f"{p}T", f"{c.T:g} s ({res.T_ns} ns), {res.n_ticks} ticks"))
+            rows.append((f"{p}nominal gain G*Bi", f"{ax_res.gain_nominal:.6g} (rad/s^2)/A"))
+            if ax_res.pole is not None:
+                rows.append((f"{p}closed-loop pole 1 - T*d", f"{ax_res.pole:.6g} (|.| < 1: stable; 0 is dead-beat)"))
+                lo, hi = ax_res.robust_range
+                rows.append((f"{p}stable gain ratio r (true/nominal)", f"{lo:g} < r < {hi:.4g}"))
+            rows += _register_rows(ax_res.compiled, p)
+    rows.append(("CAN frames per second", f"{res.frames_per_s:g}"))
+    rows.append(("bus load (worst-case stuffing)",
+                 f"{100 * res.bus_load_worst:.1f} % of {spec.can.bitrate / 1000:g} kbit/s ({res.bus_bits_per_s_worst / 1000:.1f} kbit/s)"))
+    return rows
+
+
+def _register_rows(comp, p):
+    """Rows of one axis's compiled registers, Q formats, taps and LSBs."""
+    rows = [(f"{p}register {name}", str(value)) for name, value in comp.named().items()]
+    rows += [(f"{p}Q format {name}", value) for name, value in comp.formats.items()]
+    if comp.taps_si:
+        rows.append((f"{p}error taps a0..a3 (A/rad)", ", ".join(f"{comp.taps_si[k]:.6g}" for k in ("a0", "a1", "a2", "a3"))))
+        rows.append((f"{p}current taps c0..c2", ", ".join(f"{comp.taps_si[k]:.6g}" for k in ("c0", "c1", "c2"))))
+        rows.append((f"{p}accumulator headroom", f"{comp.headroom_bits:.1f} bits of 64 at the worst case"))
+        rows.append((f"{p}tap quantisation bound", f"{comp.coef_error_lsb:.3g} iref LSB at |e| = err_max"))
+    rows += [(f"{p}LSB {name}", f"{value:.6g}") for name, value in comp.lsb.items()]
+    return rows
+
+
+def print_valid(console, spec, res) -> None:
+    """The table of `smctl validate` for an experiment spec."""
+    table = Table(title=f"{spec.name}: valid")
+    table.add_column("quantity")
+    table.add_column("value")
+    for k, v in validate_report(spec, res):
+        table.add_row(k, v)
+    console.print(table)
+
+
+def print_valid_sweep(console, sw, path) -> None:
+    """The table of `smctl validate` for a sweep spec (``sw`` from :func:`smctl.sweep.load.load_sweep`)."""
+    table = Table(title=f"{sw.name}: valid sweep (run it with `smctl sweep {path}`)")
+    table.add_column("quantity")
+    table.add_column("value")
+    table.add_row("base experiment", str(sw.base_path))
+    table.add_row("points", f"{len(sw.points)} ({sw.spec.mode}), every one validated as an experiment")
+    table.add_row("swept", ", ".join(sw.columns) or "(nothing)")
+    table.add_row("metrics", ", ".join(sw.metrics))
+    table.add_row("seed", str(sw.seed))
+    console.print(table)
+
+
+# --------------------------------------------------------------------------- compare
+
+
+def _with_unit(text: str, unit) -> str:
+    """A number of a compare report (``num_text``) followed by its unit, if it has one."""
+    return f"{text} {unit}" if unit and unit != "-" and text not in ("-", "nan") else text
+
+
+def print_shadow_report(console, rep) -> None:
+    """`smctl compare RUN`: the table of a :class:`~smctl.analysis.compare.ShadowReport` and its verdict."""
+    from smctl.analysis.compare import num_text  # (the report's module: loaded already)
+
+    table = Table(title=f"{rep.spec_name}: fixed-point ({rep.law}) vs float shadow", box=box.SIMPLE_HEAD,
+                  collapse_padding=True, pad_edge=False)
+    several = len({s.axis for s in rep.signals}) > 1
+    for col in ("signal", "unit", "max |diff|", "RMS", "at t (s)", "max LSB", "RMS LSB", "bits"):
+        table.add_column(col, justify="left" if col in ("signal", "unit") else "right", no_wrap=True)
+    for s in rep.signals:
+        name = f"axis{s.axis}.{s.signal}" if several else s.signal
+        table.add_row(name, s.unit, num_text(s.max_abs), num_text(s.rms), num_text(s.max_at), num_text(s.max_lsb),
+                      num_text(s.rms_lsb), num_text(s.bits, 3))
+    console.print(table)
+    lsbs = {}
+    for s in rep.signals:
+        if s.lsb:
+            lsbs.setdefault(s.signal, f"{s.signal} {num_text(s.lsb)} {s.unit} ({s.lsb_field})")
+    if lsbs:
+        console.print("LSB: " + ", ".join(lsbs.values()), markup=False, highlight=False, soft_wrap=True)
+    if rep.enforced:
+        mark = "[green]ok[/green]" if rep.within else "[red]FAIL[/red]"
+    else:
+        mark = "[yellow]drift[/yellow]"
+    console.print(f"{mark}: ", end="")
+    console.print(rep.note, markup=False, highlight=False, soft_wrap=True)
+
+
+def print_runs_report(console, rep) -> None:
+    """`smctl compare RUN_A RUN_B`: the table of a :class:`~smctl.analysis.compare.RunsReport`."""
+    from smctl.analysis.compare import num_text
+
+    tol = f"abs {num_text(rep.abs_tol)}, rel {num_text(rep.rel_tol)}, time {num_text(rep.time_tol)} s"
+    table = Table(title="A vs B (B interpolated onto A's times)", box=box.SIMPLE_HEAD, pad_edge=False,
+                  collapse_padding=True)
+    for col in ("signal", "max |diff|", "at t", "tolerance", "out", "result"):
+        table.add_column(col, justify="left" if col == "signal" else "right", no_wrap=col != "signal")
+    for s in rep.signals:
+        res = "[green]within[/green]" if s.within else "[red]out[/red]"
+        table.add_row(s.signal, _with_unit(num_text(s.max_abs), s.unit), _with_unit(num_text(s.max_at), "s"),
+                      _with_unit(num_text(s.tolerance_at), s.unit), str(s.out_points), res)
+    console.print(f"A: {rep.run_a}\nB: {rep.run_b}", markup=False, highlight=False, soft_wrap=True)
+    console.print(table)
+    pts = sorted({s.points for s in rep.signals})
+    console.print(f"tolerance |A - B| <= max(abs, rel*|A|), band widened by A's change within +-time: {tol}; "
+                  f"'out' counts aligned points out of tolerance ({'/'.join(map(str, pts))} compared)",
+                  markup=False, highlight=False, soft_wrap=True)
+    for s in rep.signals:
+        if s.note:
+            console.print(f"note: {s.signal}: {s.note}", markup=False, highlight=False, soft_wrap=True)
+    n_out = sum(not s.within for s in rep.signals)
+    if n_out:
+        console.print(f"[red]{n_out} of {len(rep.signals)} signals out of tolerance[/red]")
+    else:
+        console.print(f"[green]all {len(rep.signals)} signals within tolerance[/green]")
+
+
+# --------------------------------------------------------------------------- can
+
+
+def _f(v, fmt, none="-"):
+    """``v`` formatted for the can tables, ``none`` for None."""
+    return none if v is None else format(v, fmt)
+
+
+def print_can_list(console, res) -> None:
+    """Print ``can list`` as a rich table (last row: total bus load and idle time)."""
+    table = Table(title=f"CAN IDs in {res.path}", title_justify="left")
+    for name, just in [("ID", "left"), ("message", "left"), ("sender", "left"), ("frames", "right"),
+                       ("rate Hz", "right"), ("period min µs", "right"), ("max µs", "right"),
+                       ("std µs", "right"), ("bytes", "right"), ("bus %", "right")]:
+        table.add_column(name, justify=just)
+    for i, r in enumerate(res.rows):
+        table.add_row(
+            r.label, r.name or ("(error frames)" if r.error else "(not in DBC)"), "/".join(r.senders),
+            str(r.count), _f(r.rate_hz, ".1f"), _f(r.period_min_us, ".1f"), _f(r.period_max_us, ".1f"),
+            _f(r.period_std_us, ".1f"), str(r.bytes), _f(r.share_pct, ".2f"),
+            end_section=(i == len(res.rows) - 1),
+        )
+    idle = "idle -" if res.idle_ns is None else f"idle {res.idle_ns / 1e6:.3f} ms ({res.idle_pct:.2f} %)"
+    table.add_row("total", idle, "", str(res.frames), "", "", "", "", str(res.bytes), _f(res.load_pct, ".2f"))
+    bit = f"bit time {res.bit_ns} ns" if res.bit_ns else "bit time unknown"
+    table.caption = f"span {res.span_ns / 1e6:.3f} ms of log time, {bit}, names from the {res.dbc}"
+    console.print(table)
+
+
+def print_can_stats(console, res) -> None:
+    """Print ``can stats``: per-ID timing table, then bus load, error and unknown frames."""
+    table = Table(title=f"CAN timing in {res.path}", title_justify="left")
+    for name, just in [("ID", "left"), ("message", "left"), ("frames", "right"), ("wait mean µs", "right"),
+                       ("wait max µs", "right"), ("worst latency µs", "right")]:
+        table.add_column(name, justify=just)
+    for i, r in enumerate(res.rows):
+        table.add_row(r.label, r.name or ("(error frames)" if r.error else "(not in DBC)"), str(r.count),
+                      f"{r.wait_mean_us:.1f}", f"{r.wait_max_us:.1f}", _f(r.latency_max_us, ".1f"),
+                      end_section=(i == len(res.rows) - 1))
+    table.add_row("all", "", str(res.frames), _f(res.wait_mean_us, ".1f"), _f(res.wait_max_us, ".1f"), "")
+    console.print(table)
+    w = f"{res.window_ms:g} ms"
+    if res.frames == 0:
+        console.print("bus load: no frames", markup=False)
+    elif res.load_max_pct is None:
+        console.print(f"bus load per {w} window: unknown (no bit time in the log)", markup=False)
+    elif res.windows:
+        console.print(f"bus load per {w} window ({res.windows} windows): max {res.load_max_pct:.2f} % "
+                      f"(window at {res.load_max_at_s:.3f} s), mean {res.load_mean_pct:.2f} %", markup=False)
+    else:
+        console.print(f"bus load over the whole span (shorter than one {w} window): "
+                      f"{res.load_mean_pct:.2f} %", markup=False)
+    console.print(f"error frames: {res.error_frames}", markup=False)
+    ids = ", ".join(res.unknown_ids) if res.unknown_ids else "none"
+    console.print(f"frames unknown to the DBC: {res.unknown_frames} (IDs: {ids})", markup=False)
+
+
+def export_line(res) -> str:
+    """The line `smctl can export` prints."""
+    text = f"wrote {res.frames - res.not_written} frames to {res.path} ({res.format})"
+    if res.not_written:
+        text += f"; {res.not_written} remote/error frames left out (the format has no place for them)"
+    return text
+
+
+# --------------------------------------------------------------------------- sweep
+
+
+def print_sweep_report(console, result) -> None:
+    """`smctl sweep`: the points, their spread, the sweep's assertions and where the files are."""
+    from smctl.sweep.run import format_value as _fmt  # (the result's module: loaded already)
+
+    sweep = result.sweep
+    rows = result.rows
+    counts = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    state = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+    title = f"sweep {sweep.name}: {len(rows)} points ({sweep.spec.mode}) on {result.executor}: {state}"
+    varying = [c for c in sweep.columns if len({repr(r.get(c)) for r in rows}) > 1]
+    fixed = [c for c in sweep.columns if c not in varying]
+    if fixed and rows:
+        console.print("same for every point: " + ", ".join(f"{c} = {_fmt(rows[0].get(c))}" for c in fixed),
+                      markup=False, highlight=False)
+    table = Table(title=title)
+    cols = ["#"] + varying + sweep.metrics + ["status"]
+    for c in cols:
+        table.add_column(c, justify="left" if c == "status" else "right")
+    shown = rows if len(rows) <= 60 else rows[:50]
+    for r in shown:
+        table.add_row(str(r["index"]), *[_fmt(r.get(c)) for c in varying + sweep.metrics], r["status"])
+    console.print(table)
+    if len(shown) < len(rows):
+        console.print(f"  ... {len(rows) - len(shown)} more points in sweep.csv")
+    for r in rows:
+        if r["status"] != "ok":
+            console.print(f"  {r['run_dir']} {r['status']}: {r['error']}", markup=False, highlight=False)
+    if result.spread:
+        st = Table(title="spread over the points")
+        for c in ("metric", "min", "median", "max", "n"):
+            st.add_column(c, justify="left" if c == "metric" else "right")
+        for m, s in result.spread.items():
+            st.add_row(m, _fmt(s["min"]), _fmt(s["median"]), _fmt(s["max"]), str(s["n"]))
+        console.print(st)
+    for a in result.assertions:
+        mark = "ok  " if a["ok"] else "FAIL"
+        console.print(f"  {mark} {a['name']}: {a['detail']}", markup=False, highlight=False)
+    console.print(f"sweep directory: {result.out_dir} ({', '.join(result.files)}, "
+                  f"{sweep.point_dir_name(0)}..{sweep.point_dir_name(len(rows) - 1)}/); {result.wall_s:.1f} s",
+                  markup=False, highlight=False)
