@@ -38,7 +38,7 @@ def _run(data, path, controller, fast, monkeypatch):
 
 
 @pytest.mark.parametrize("name,duration,controller", [
-    ("fig1a_sign_1us", 0.05, None),
+    ("fig1a_sign_1us", 0.07, None),  # 70 000 ticks: the record goes to the metrics once mid-run
     ("fig1c_eq42", None, None),
     ("fig1c_eq42", None, "float"),
     ("fig1c_eq17", None, None),

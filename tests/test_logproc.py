@@ -375,15 +375,15 @@ def test_ctrl_c_while_the_writer_starts_leaves_nothing_behind(tmp_path, monkeypa
 
 def test_ctrl_c_while_a_finished_run_writes_its_end_is_ignored(tmp_path, monkeypatch):
     """The run is complete: its metrics, result and the finished log are kept."""
-    from smctl.sim.controllers import workspace as wsrun
+    from smctl.metrics.workspace import WsMetrics
 
-    real = wsrun.compute_ws
+    real = WsMetrics.result
 
-    def compute_ws(rec, spec):
+    def result(self):
         os.kill(os.getpid(), signal.SIGINT)
-        return real(rec, spec)
+        return real(self)
 
-    monkeypatch.setattr(wsrun, "compute_ws", compute_ws)
+    monkeypatch.setattr(WsMetrics, "result", result)
     spec, text, res = prepare(EXPERIMENTS / "force.yaml")
     result = runner.run(res, tmp_path / "run.mcap", text, progress=False, writer="process")
     assert result.status == "ok" and result.metrics["fixed_float_max_lsb"] >= 0

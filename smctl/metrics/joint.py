@@ -1,4 +1,5 @@
-"""Run metrics with stated definitions, and the spec's assertions on them.
+"""The metrics of a joint (one drive per joint), with stated definitions; computed online from the
+per-tick record, chunk by chunk, so that a run of any length needs bounded memory.
 
 Definitions (t is experiment time; e = x1ref - x1 from the plant truth; sigma from the true states;
 u is the applied current):
@@ -16,73 +17,176 @@ u is the applied current):
   the one-sided spectrum of u sampled at 1/T (Parseval over the FFT bins above the cut-off).
   Chattering is a property of the sliding phase; the reaching transient is excluded.
 * ``fixed_float_max_diff``: max |iref_fixed - iref_float| over the run (A, and in iref LSB).
+
+:class:`JointMetrics` takes the record in chunks (tick order) and keeps only running sums, extremes
+and the first indices; the control ``u`` goes to an anonymous temporary file (8 bytes a tick) for
+the one whole-window computation, the spectrum of ``control_hf_rms``. :func:`compute` is the same
+on a whole record at once. The names are registered in :mod:`smctl.metrics`.
 """
 
 from __future__ import annotations
+
+import tempfile
 
 import numpy as np
 
 
 def hf_rms(u, T, cutoff):
+    """RMS of ``u`` above ``cutoff`` Hz (Parseval over the one-sided spectrum's bins above it).
+
+    The arithmetic of ``np.abs(rfft(u - mean)) ** 2 / n**2`` with the one-sided doubling, done in
+    place where it can be (the same values, a third of the temporary memory)."""
     u = np.asarray(u, dtype=float)
     n = len(u)
     if n < 4:
         return 0.0
-    spec = np.fft.rfft(u - u.mean())
-    freqs = np.fft.rfftfreq(n, T)
-    power = np.abs(spec) ** 2 / n**2
+    x = u - u.mean()
+    spec = np.fft.rfft(x)
+    del x
+    power = np.abs(spec)
+    del spec
+    power **= 2
+    power /= n**2
     power[1:] *= 2.0
     if n % 2 == 0:
         power[-1] /= 2.0
-    return float(np.sqrt(power[freqs > cutoff].sum()))
+    mask = np.fft.rfftfreq(n, T) > cutoff
+    return float(np.sqrt(power[mask].sum()))
+
+
+def nanmax(a, b):
+    """max(a, b), NaN if either is NaN (as numpy's max of both would be); None counts as absent."""
+    if a is None:
+        return b
+    if a != a or b != b:
+        return float("nan")
+    return b if b > a else a
+
+
+class JointMetrics:
+    """The metrics of one joint, fed the per-tick record chunk by chunk (see the module docstring).
+
+    ``feed(t, x1, xr, sigma, u, iref_fixed=None, iref_float=None)`` takes float64 arrays of equal
+    length (the next ticks); :meth:`result` gives the metrics of everything fed so far."""
+
+    def __init__(self, spec, axis, iref_lsb):
+        m = spec.metrics
+        self.late_start = m.late_start
+        self.band = m.reach_band
+        self.cutoff = m.hf_cutoff
+        self.T = axis.controller.T
+        ref = axis.reference
+        self.step = ref.position if ref.kind == "step" else 0.0
+        self.step_time = ref.time
+        self.iref_lsb = iref_lsb
+        self.n = 0
+        self.late_n = 0
+        self.late_sum = 0.0
+        self.late_max = None
+        self.k_reach = None
+        self.t_reach = None
+        self.sq_after = 0.0
+        self.over = None  # running max of (x1 - xr) * sign(step) after the step
+        self.u_prev = None
+        self.tv_all = 0.0  # sum |du| from the first tick
+        self.tv_reach = 0.0  # from the reaching tick
+        self.ff_max = None
+        self.ff_at = None
+        self._u = tempfile.TemporaryFile()  # the control, for the spectrum (no name on disk)
+
+    def feed(self, t, x1, xr, sigma, u, iref_fixed=None, iref_float=None):
+        k0 = self.n
+        n = len(t)
+        if not n:
+            return
+        e = xr - x1
+        late = t >= self.late_start
+        if late.any():
+            el = e[late]
+            self.late_max = nanmax(self.late_max, float(np.max(np.abs(el))))
+            self.late_sum += float(np.sum(el))
+            self.late_n += int(np.count_nonzero(late))
+        reached_before = self.k_reach is not None
+        if reached_before:
+            self.sq_after += float(np.sum(sigma ** 2))
+        else:
+            inside = np.nonzero(np.abs(sigma) <= self.band)[0]
+            if len(inside):
+                k = int(inside[0])
+                self.k_reach = k0 + k
+                self.t_reach = float(t[k])
+                self.sq_after += float(np.sum(sigma[k:] ** 2))
+                self.tv_reach = float(np.sum(np.abs(np.diff(u[k:]))))  # the pairs from the reaching tick on
+        if self.step != 0:
+            after = t >= self.step_time
+            if after.any():
+                s = 1.0 if self.step > 0 else -1.0
+                v = float(np.max((x1[after] - xr[after]) * s))
+                self.over = nanmax(self.over, v)
+        # total variation: the pairs inside the chunk, and the one across its start
+        d_int = float(np.sum(np.abs(np.diff(u))))
+        jump = abs(float(u[0]) - self.u_prev) if self.u_prev is not None else 0.0
+        self.tv_all += jump + d_int
+        if reached_before:
+            self.tv_reach += jump + d_int
+        self.u_prev = float(u[-1])
+        np.ascontiguousarray(u, dtype=np.float64).tofile(self._u)
+        if iref_fixed is not None and iref_float is not None and len(iref_fixed):
+            d = np.abs(iref_fixed - iref_float)
+            k = int(np.argmax(d))
+            if self.ff_max is None or d[k] > self.ff_max or (d[k] != d[k] and self.ff_max == self.ff_max):
+                self.ff_max = float(d[k])  # (the first largest, or the first NaN, as np.argmax finds it)
+                self.ff_at = float(t[k])
+        self.n = k0 + n
+
+    def result(self):
+        T = self.T
+        out = {"ticks": int(self.n)}
+        out["late_error_max"] = self.late_max if self.late_n else None
+        out["steady_state_error"] = abs(self.late_sum / self.late_n) if self.late_n else None
+        reached = self.k_reach is not None
+        out["reached"] = reached
+        out["reaching_time"] = self.t_reach if reached else None
+        out["sigma_rms_after_reaching"] = (float(np.sqrt(self.sq_after / (self.n - self.k_reach)))
+                                           if reached else None)
+        out["overshoot"] = (float(100.0 * max(0.0, self.over) / abs(self.step))
+                            if self.step != 0 and self.over is not None else None)
+        k0 = self.k_reach if reached else 0
+        nw = self.n - k0
+        tv = self.tv_reach if reached else self.tv_all
+        out["control_tv_per_s"] = float(tv / (nw * T)) if nw > 1 else 0.0
+        self._u.flush()
+        self._u.seek(8 * k0)
+        uw = np.fromfile(self._u, dtype=np.float64, count=nw)
+        out["control_hf_rms"] = hf_rms(uw, T, self.cutoff)
+        del uw
+        if self.ff_max is not None:
+            out["fixed_float_max_diff"] = self.ff_max
+            out["fixed_float_max_lsb"] = float(self.ff_max / self.iref_lsb)
+            out["fixed_float_max_at"] = self.ff_at
+        else:
+            out["fixed_float_max_diff"] = None
+            out["fixed_float_max_lsb"] = None
+            out["fixed_float_max_at"] = None
+        return out
+
+    def close(self):
+        self._u.close()
+
+
+def _column(rec, key):
+    v = rec.get(key)
+    return None if v is None or not len(v) else np.asarray(v, dtype=np.float64)
 
 
 def compute(rec, spec, iref_lsb, axis=None):
-    """Metrics of one axis of a run from its per-tick record (dict of lists); ``axis`` is its AxisSpec."""
-    axis = axis or spec.axes[0]
-    t = np.asarray(rec["t"])
-    x1 = np.asarray(rec["x1"])
-    xr = np.asarray(rec["xr"])
-    sigma = np.asarray(rec["sigma"])
-    u = np.asarray(rec["u"])
-    m = spec.metrics
-    T = axis.controller.T
-    e = xr - x1
-    late = t >= m.late_start
-    out = {"ticks": int(len(t))}
-    out["late_error_max"] = float(np.max(np.abs(e[late]))) if late.any() else None
-    out["steady_state_error"] = float(abs(np.mean(e[late]))) if late.any() else None
-    inside = np.nonzero(np.abs(sigma) <= m.reach_band)[0]
-    if len(inside):
-        k = int(inside[0])
-        out["reached"] = True
-        out["reaching_time"] = float(t[k])
-        out["sigma_rms_after_reaching"] = float(np.sqrt(np.mean(sigma[k:] ** 2)))
-    else:
-        out["reached"] = False
-        out["reaching_time"] = None
-        out["sigma_rms_after_reaching"] = None
-    ref = axis.reference
-    step = ref.position if ref.kind == "step" else 0.0
-    after = t >= ref.time
-    if step != 0 and after.any():
-        s = 1.0 if step > 0 else -1.0
-        out["overshoot"] = float(100.0 * max(0.0, float(np.max((x1[after] - xr[after]) * s))) / abs(step))
-    else:
-        out["overshoot"] = None
-    k0 = int(inside[0]) if len(inside) else 0
-    uw = u[k0:]
-    span = len(uw) * T
-    out["control_tv_per_s"] = float(np.sum(np.abs(np.diff(uw))) / span) if len(uw) > 1 else 0.0
-    out["control_hf_rms"] = hf_rms(uw, T, m.hf_cutoff)
-    if rec.get("iref_fixed") and rec.get("iref_float"):
-        d = np.abs(np.asarray(rec["iref_fixed"]) - np.asarray(rec["iref_float"]))
-        k = int(np.argmax(d))
-        out["fixed_float_max_diff"] = float(d[k])
-        out["fixed_float_max_lsb"] = float(d[k] / iref_lsb)
-        out["fixed_float_max_at"] = float(t[k])
-    else:
-        out["fixed_float_max_diff"] = None
-        out["fixed_float_max_lsb"] = None
-        out["fixed_float_max_at"] = None
-    return out
+    """Metrics of one axis of a run from its whole per-tick record (dict of lists or arrays with the
+    keys t, x1, xr, sigma, u, and iref_fixed, iref_float where the firmware runs a law); ``axis`` is its
+    AxisSpec."""
+    acc = JointMetrics(spec, axis or spec.axes[0], iref_lsb)
+    try:
+        acc.feed(*(np.asarray(rec[k], dtype=np.float64) for k in ("t", "x1", "xr", "sigma", "u")),
+                 _column(rec, "iref_fixed"), _column(rec, "iref_float"))
+        return acc.result()
+    finally:
+        acc.close()

@@ -6,7 +6,7 @@ overhead is most of a run. This is the general loop with the joint controller's 
 up once: the rare per-tick work (the log, progress, the divergence check) behind one comparison,
 the event pump called only when an event is due, the record's ``t`` made after the loop (``k T``,
 the same floats) and its ``u`` the same array as the law output that drives the plant
-(:meth:`~smctl.sim.controllers.joint.JointController.complete_record`).
+(:meth:`~smctl.sim.controllers.joint.JointController.flush`).
 
 :func:`select` chooses it automatically; ``tests/test_fastpath.py`` checks that it writes exactly
 the same log (every message, byte for byte) and the same metrics as the general loop.
@@ -54,7 +54,7 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
     adc_lsb = a.adc_lsb
     fw_active = a.fw_active
     rec = a.rec
-    r_x1, r_x2, r_u = rec["x1"].append, rec["x2"].append, rec["u"].append
+    r_x1, r_u = rec["x1"].append, rec["u"].append
     r_xr, r_sig = rec["xr"].append, rec["sigma"].append
     r_fx, r_fl = rec["iref_fixed"].append, rec["iref_float"].append
     log_tick = a.log_tick
@@ -86,7 +86,6 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
         u = iref_fixed if runs_fixed else u_float
         us[j] = u
         r_x1(x1)
-        r_x2(x2)
         r_xr(xr)
         r_sig(sigma_true)
         if fw_active:
@@ -101,6 +100,8 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
             if k == next_prog:
                 next_prog += 0x4000
                 prog.update(k)
+                if not k & 0xFFFF:  # (CHUNK ticks: the record goes to the metrics)
+                    ctl.flush(T)
                 if ctl.diverged():
                     return "failed", k, f"diverged at t = {t:.6f} s (q = {q!r})"
             next_rare = next_log if next_log < next_prog else next_prog

@@ -95,6 +95,8 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
         us = tick(t_ns, t, k % decim == 0)
         if k & 0x3FFF == 0:
             prog.update(k)
+            if not k & 0xFFFF:  # the record of the last 65536 ticks goes to the metrics (bounded memory)
+                ctl.flush(T)
             if ctl.diverged():
                 return "failed", k, f"diverged at t = {t:.6f} s (q = {plant.q!r})"
         plant.advance(t, T, us)
@@ -141,7 +143,7 @@ def _run(res, io, spec_text, progress, wall0, fw) -> RunResult:
         bus.shutdown()
 
     with sigint_ignored():  # the run is complete: a Ctrl-C now would only lose its end
-        ctl.complete_record(T)
+        ctl.flush(T, final=True)
         m, tail = ctl.metrics()
         span = max(1, stop_k * T_ns)
         m["frames"] = io.frames

@@ -59,8 +59,9 @@ class Controller(Protocol):
     def ticks_done(self) -> int:
         """Ticks recorded so far (where an interrupted run stopped)."""
 
-    def complete_record(self, T: float) -> None:
-        """Fill what a fast path left out of the record (after the last tick)."""
+    def flush(self, T: float, final: bool = False) -> None:
+        """Hand the record of the ticks since the last flush to the metrics (the loop calls it every
+        65536 ticks, and with ``final`` at the end: memory stays bounded however long the run)."""
 
     def metrics(self) -> tuple:
         """``(first, last)`` dicts of the kind's metrics: before and after the run's common ones."""

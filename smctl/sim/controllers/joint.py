@@ -13,7 +13,9 @@ import math
 import random
 from array import array
 
-from smctl.metrics.joint import compute
+import numpy as np
+
+from smctl.metrics.joint import JointMetrics
 from smctl.runlog import contract as L
 from smctl.runlog import schemas
 from smctl.runlog.contract import FIXED_KEYS, FLOAT_KEYS, IREF_LSB, PLANT_KEYS, POS_LSB
@@ -22,8 +24,9 @@ from smctl.sim.hal import SimHal
 from smctl.sim.host import Host
 from smctl.sim.reference import make_reference
 
-#: the record's columns filled every tick (iref_fixed and iref_float only where the firmware runs a law)
-RECORD_KEYS = ("t", "x1", "x2", "u", "xr", "sigma", "iref_fixed", "iref_float")
+#: the record's columns filled every tick (iref_fixed and iref_float only where the firmware runs a law);
+#: :meth:`JointController.flush` hands them to the metrics (smctl.metrics.joint.JointMetrics)
+RECORD_KEYS = ("t", "x1", "u", "xr", "sigma", "iref_fixed", "iref_float")
 
 
 def float_law(c, nominal_gain, limit):
@@ -54,11 +57,12 @@ class Axis:
         self.fw_active = ax_res.firmware_law != "off"
         self.sig_lsb = ax_res.compiled.lsb["sigma_raw"]
         self.ax_spec = ax_spec
-        # the per-tick record: float arrays (same values as lists of floats; metrics read them
-        # through the buffer protocol, without converting element by element)
+        # the per-tick record of the last ticks: float arrays, handed to the metrics and emptied by flush
         new = self._array
         self.rec = {key: new("d") for key in RECORD_KEYS}
-        self.fast_record = False  # the single-axis fast path leaves "t" and "u" to complete_record
+        self.fast_record = False  # the single-axis fast path leaves "t" and "u" to flush
+        self.k0 = 0  # the tick of the record's first entry
+        self.metrics = JointMetrics(spec, ax_spec, IREF_LSB)
         self.ch_plant = log.channel(L.axis_topic(j, "plant"), L.PLANT_SCHEMA, schemas.PLANT)
         self.ch_fixed = log.channel(L.axis_topic(j, "fixed"), L.FIXED_SCHEMA, schemas.LAW_FIXED) if self.fw_active else None
         self.ch_float = log.channel(L.axis_topic(j, "float"), L.FLOAT_SCHEMA, schemas.LAW_FLOAT)
@@ -159,7 +163,6 @@ class JointController:
             rec = a.rec
             rec["t"].append(t)
             rec["x1"].append(x1)
-            rec["x2"].append(x2)
             rec["u"].append(u)
             rec["xr"].append(xr)
             rec["sigma"].append(sigma_true)
@@ -176,36 +179,43 @@ class JointController:
 
     def ticks_done(self):
         """Ticks recorded so far (the first column filled each tick)."""
-        return len(self.axes[0].rec["x1"])
+        a = self.axes[0]
+        return a.k0 + len(a.rec["x1"])
 
-    def complete_record(self, T):
-        """Columns the fast path leaves to the end: "t" (k T, the same floats) and "u" (the law output
-        that drove the plant)."""
+    def flush(self, T, final=False):
+        """Hand each axis' record of the last ticks to its metrics and empty it (``final``: at the
+        end, cut to the ticks complete in every column). The fast path leaves "t" (k T, the same
+        floats) and "u" (the law output that drove the plant) to here."""
         for a in self.axes:
-            if not a.fast_record:
-                continue
-            import numpy as np
-
             rec = a.rec
-            rec["t"].frombytes((np.arange(len(rec["x1"]), dtype=np.float64) * T).tobytes())
-            if a.fw_active:
-                rec["u"] = rec["iref_fixed"] if self.runs_fixed else rec["iref_float"]
+            # the columns filled every tick; a Ctrl-C between two of their appends (a signal's exception
+            # comes after any call) leaves the first ones a tick longer: all are cut to the shortest
+            keys = ["x1", "xr", "sigma"] + (["iref_fixed", "iref_float"] if a.fw_active else [])
+            if not a.fast_record:
+                keys += ["t", "u"]
+            elif not a.fw_active:
+                keys += ["u"]
+            n = min(len(rec[key]) for key in keys)
+            cols = {key: np.frombuffer(rec[key], dtype=np.float64, count=n).copy() if n else np.empty(0)
+                    for key in keys}
+            if a.fast_record:
+                cols["t"] = np.arange(a.k0, a.k0 + n, dtype=np.float64) * T
+                if a.fw_active:
+                    cols["u"] = cols["iref_fixed"] if self.runs_fixed else cols["iref_float"]
+            if n:
+                a.metrics.feed(cols["t"], cols["x1"], cols["xr"], cols["sigma"], cols["u"],
+                               cols.get("iref_fixed"), cols.get("iref_float"))
+            for col in rec.values():
+                del col[:]
+            a.k0 += n
 
     def metrics(self):
         """``(first, last)``: the joint metrics of axis 0 (the top level of the run's metrics), and
         every axis' metrics under ``axes`` for several axes (after the run's common metrics)."""
         per_axis = []
         for a in self.axes:
-            rec = a.rec
-            # the columns filled every tick; a Ctrl-C between two of their appends (a signal's exception
-            # comes after any call) leaves the first ones a tick longer: all are cut to the shortest
-            filled = [key for key in rec if a.fw_active or key not in ("iref_fixed", "iref_float")]
-            nmin = min(len(rec[key]) for key in filled)
-            if nmin:
-                per_axis.append(compute({k2: (v if len(v) == nmin or k2 not in filled else v[:nmin])
-                                         for k2, v in rec.items()}, self.spec, IREF_LSB, a.ax_spec))
-            else:
-                per_axis.append({})
+            per_axis.append(a.metrics.result() if a.metrics.n else {})
+            a.metrics.close()
         return dict(per_axis[0]), ({"axes": per_axis} if len(self.axes) > 1 else {})
 
     def node_counters(self):

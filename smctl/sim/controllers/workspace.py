@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 
-from smctl.metrics.workspace import compute_ws
+import numpy as np
+
+from smctl.metrics.workspace import REC_KEYS, WsMetrics
 from smctl.resolve import nominal_force, nominal_mass_matrix, ws_manifold_slopes
 from smctl.runlog import contract as L
 from smctl.runlog import schemas
@@ -24,9 +26,6 @@ from smctl.sim.hal import WsHal
 from smctl.sim.host import WsHost
 from smctl.sim.reference import make_reference
 
-# the per-tick record of a work-space run (metrics.workspace.compute_ws reads it): time, tip, reference,
-# true contact forces, the currents that drive the plant, the branches, the fixed and the float currents
-REC_KEYS = ("t", "x", "y", "xr", "yr", "fx", "fy", "u0", "u1", "bx", "by", "fix0", "fix1", "flt0", "flt1")
 
 
 class WsShadow:
@@ -37,7 +36,7 @@ class WsShadow:
     six messages (plant, fixed, float per direction, in that order). When the firmware drives the
     plant nothing of this feeds back, so the run hands the object to its log (``log.bind``): with
     the log writer process it runs there, beside the log it fills, and ``record()`` gives back the
-    float currents for the metrics. When the float law drives the plant it runs in the run itself
+    float currents of the ticks since its last call, for the metrics (the run asks at every flush). When the float law drives the plant it runs in the run itself
     and ``tick`` returns its currents and branches.
 
     The lists it is given (the node's ``enc2``, ``e``, ``iref2``, ..., the plant's ``q``, ``cur``,
@@ -87,8 +86,10 @@ class WsShadow:
         return u, [1 if b == "force" else 0 for b in flaw.branch]
 
     def record(self):
-        """The float law's currents of every tick so far, per joint."""
-        return self.flt
+        """The float law's currents of every tick since the last call, per joint (then forgotten)."""
+        flt = self.flt
+        self.flt = ([], [])
+        return flt
 
 
 class WorkspaceController:
@@ -141,7 +142,8 @@ class WorkspaceController:
         else:
             shadow = WsShadow(log, *shadow_args)
             self.shadow_tick, self.shadow_record = shadow.tick, shadow.record
-        self.rows = []  # per tick, the values of REC_KEYS[:13] (columns at the end)
+        self.rows = []  # per tick since the last flush, the values of REC_KEYS[:13]
+        self.acc = WsMetrics(spec)
 
     def set_now(self, t_ns):
         self.hal.now_ns = t_ns
@@ -179,20 +181,28 @@ class WorkspaceController:
         return not all(abs(v) < 1e3 for v in self.plant.q)
 
     def ticks_done(self):
-        return len(self.rows)
+        return self.acc.n + len(self.rows)
 
-    def complete_record(self, T):
-        pass
+    def flush(self, T, final=False):
+        """Hand the record since the last flush (the rows, and the float currents from the shadow, which
+        may run in the log writer) to the metrics, cut to the ticks both have (a Ctrl-C can come between
+        the shadow's tick and the row)."""
+        rows = self.rows
+        flt = self.shadow_record()
+        n = min(len(rows), len(flt[0]), len(flt[1]))
+        if n:
+            cols = dict(zip(REC_KEYS, np.array(rows[:n], dtype=np.float64).T))
+            cols["flt0"] = np.array(flt[0][:n], dtype=np.float64)
+            cols["flt1"] = np.array(flt[1][:n], dtype=np.float64)
+            self.acc.feed(cols)
+        self.rows = []
 
     def metrics(self):
         """``(first, last)``: the work-space metrics, and nothing after the run's common ones."""
-        rows = self.rows
-        flt = self.shadow_record()  # the float currents (from the log writer, where the shadow ran there)
-        nrec = min(len(rows), len(flt[0]), len(flt[1]))  # (a Ctrl-C between the shadow's tick and the row)
-        rec = {key: list(col) for key, col in zip(REC_KEYS, zip(*rows[:nrec]))} if nrec else {}
-        if nrec:
-            rec["flt0"], rec["flt1"] = list(flt[0][:nrec]), list(flt[1][:nrec])
-        return (compute_ws(rec, self.spec) if nrec else {}), {}
+        try:
+            return (self.acc.result() if self.acc.n else {}), {}
+        finally:
+            self.acc.close()
 
     def node_counters(self):
         return {"drive_rx_bad": self.node.rx_bad, "drive_status": [self.node.status]}
