@@ -92,6 +92,9 @@ def ctrl_c_interrupts():
 
 def main():
     """The ``smctl`` entry point; a Ctrl-C outside a command's own handling exits 130."""
+    from smctl.cli._rich_help import import_rich_help
+
+    import_rich_help()  # typer's help without the imports it does not use here (0.1 s of CPU)
     try:
         app()
     except KeyboardInterrupt:
