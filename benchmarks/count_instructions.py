@@ -24,9 +24,16 @@ import tempfile
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
+# Both counts import every module of smctl and firmware_model first (a run imports some of them only
+# when it needs them), so that the difference is the run's own work, not a first import.
 _CHILD = """
-import pathlib, sys, tempfile
+import importlib, pathlib, pkgutil, sys, tempfile
 sys.path.insert(0, {root!r})
+import smctl, firmware_model
+for pkg in (smctl, firmware_model):
+    for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+        if not m.name.endswith("__main__"):
+            importlib.import_module(m.name)
 from smctl.sim import loop as runner
 from smctl.experiment import prepare
 spec, text, res = prepare(pathlib.Path({spec!r}))
