@@ -13,12 +13,12 @@ Nothing in the tree imports this module any more; import from the modules above.
 
 from smctl.runlog.contract import RUN_FILE_NAME
 from smctl.runlog.logger import McapLogger
-from smctl.runlog.mcap._json import encode_json as _encode_json
+from smctl.runlog.mcap._json import encode_json as _encode_json  # noqa: F401
 from smctl.runlog.mcap._json import encode_json_fast
-from smctl.runlog.mcap._json import json_default as _json_default
-from smctl.runlog.mcap._json import orjson_dumps as _orjson_dumps
+from smctl.runlog.mcap._json import json_default as _json_default  # noqa: F401
+from smctl.runlog.mcap._json import orjson_dumps as _orjson_dumps  # noqa: F401
 from smctl.runlog.mcap.reader import RunLog, RunLogError, open_run
-from smctl.runlog.mcap.stream import FlushThroughFile as _FlushThroughFile
-from smctl.runlog.mcap.writer import LeanWriter as _LeanWriter
+from smctl.runlog.mcap.stream import FlushThroughFile as _FlushThroughFile  # noqa: F401
+from smctl.runlog.mcap.writer import LeanWriter as _LeanWriter  # noqa: F401
 
 __all__ = ["McapLogger", "RunLog", "RunLogError", "open_run", "RUN_FILE_NAME", "encode_json_fast"]

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import io
 import struct
-from typing import Dict, Optional
+from typing import Dict
 
 from smctl.runlog.mcap.format import (
     OP_ATTACHMENT,
@@ -235,4 +235,4 @@ def _select() -> Parsers:
 
 
 #: the reader's record parsers: over the internals if they read the probe right, else public
-PARSERS: Optional[Parsers] = _select()
+PARSERS: Parsers = _select()
