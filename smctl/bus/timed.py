@@ -7,106 +7,24 @@ bus for its exact bit count (:mod:`smctl.bus.bits`: stuffing, CRC-15, intermissi
 through python-can at its completion time, with that time as its timestamp. Receivers read it
 from their own python-can bus and their handlers run at the completion time.
 
-Cost of the python-can leg (every frame, so it matters): the message is a :class:`_Message`
-(a ``can.Message`` that is cheap to build and to deep-copy), one per sending node, refilled
-for each frame on the virtual interface (``VirtualBus.send`` deep-copies it for the receivers
-and keeps no reference); and each virtual bus's receive queue is a C ``queue.SimpleQueue``
-instead of a ``queue.Queue`` (:func:`_use_simple_queue`; ``TimedBus.FAST_QUEUES = False``
-turns that off). Frames still go through ``VirtualBus.send`` and ``BusABC.recv``.
+The python-can leg costs time on every frame; its speed-ups (a cheap-to-copy message, refilled
+per frame on the virtual interface, and C receive queues) are in :mod:`smctl.bus._pycan_speedups`,
+the only module that relies on python-can internals, with python-can's public path as fallback
+(``TimedBus(..., speedups=False)`` or ``_pycan_speedups.ENABLED = False`` force it). Frames go
+through ``bus.send`` and ``BusABC.recv`` either way.
 """
 
 from __future__ import annotations
 
-import contextlib
-import copy
 import itertools
-import queue
 
 import can
 
+from smctl.bus import _pycan_speedups
+from smctl.bus._pycan_speedups import FastMessage as _Message  # noqa: F401  (RunIO recognises TimedBus's messages)
 from smctl.bus.bits import _frame_bit_length, frame_bit_length  # noqa: F401  (the memoised core)
 
 _channel_counter = itertools.count()
-
-
-class _Message(can.Message):
-    """A :class:`can.Message` that is cheap to build and to deep-copy.
-
-    The virtual bus deep-copies every message once per receiver (``copy.deepcopy``), and the
-    generic ``Message.__deepcopy__`` goes through ``copy.deepcopy`` again for ``channel`` and
-    ``data`` (a ``bytearray``: the slow reduce/reconstruct path); most of a send's time. This
-    subclass adds no state and copies the same way: a new message with every slot copied and
-    a new ``bytearray`` of the data (``channel`` is a string or None here, immutable). It is
-    built without ``Message.__init__``'s argument handling, with the same slot values as
-    ``can.Message(arbitration_id=..., data=..., is_extended_id=False, timestamp=...)``.
-    """
-
-    __slots__ = ()
-
-    @classmethod
-    def standard(cls, can_id, data, timestamp):
-        m = cls.__new__(cls)
-        m.timestamp = timestamp
-        m.arbitration_id = can_id
-        m.is_extended_id = False
-        m.is_remote_frame = False
-        m.is_error_frame = False
-        m.channel = None
-        m.is_fd = False
-        m.is_rx = True
-        m.bitrate_switch = False
-        m.error_state_indicator = False
-        m.data = bytearray(data)
-        m.dlc = len(data)
-        return m
-
-    def __deepcopy__(self, memo):
-        m = _Message.__new__(_Message)
-        m.timestamp = self.timestamp
-        m.arbitration_id = self.arbitration_id
-        m.is_extended_id = self.is_extended_id
-        m.is_remote_frame = self.is_remote_frame
-        m.is_error_frame = self.is_error_frame
-        channel = self.channel
-        m.channel = channel if channel is None or channel.__class__ is str else copy.deepcopy(channel, memo)
-        m.is_fd = self.is_fd
-        m.is_rx = self.is_rx
-        m.bitrate_switch = self.bitrate_switch
-        m.error_state_indicator = self.error_state_indicator
-        m.data = bytearray(self.data)
-        m.dlc = self.dlc
-        return m
-
-
-def _use_simple_queue(bus):
-    """Swap a python-can virtual bus's receive queue for an equivalent, cheaper one.
-
-    ``VirtualBus`` keeps one ``queue.Queue`` per bus (unbounded with the default
-    ``rx_queue_size=0``) and lists it in its channel's list; its ``send`` deep-copies the message
-    and calls ``put(copy, block=True, timeout=...)`` on every other bus's queue, its
-    ``_recv_internal`` calls ``get(block=True, timeout=...)`` (``queue.Empty`` when nothing
-    came) and ``shutdown`` removes it from the channel's list. That is all it does with it.
-    ``queue.SimpleQueue`` has the same ``put``/``get`` signatures and semantics (unbounded FIFO,
-    thread-safe, ``queue.Empty`` on timeout) implemented in C, where ``queue.Queue`` runs about
-    ten Python-level calls (lock, conditions, notify) per message. Messages still go through
-    python-can's ``send`` and ``recv``. Done only if the bus looks exactly like that (a
-    ``VirtualBus`` whose ``queue`` is an empty unbounded ``queue.Queue`` listed once in its
-    ``channel``), so another python-can version is simply left as it is.
-    """
-    try:
-        from can.interfaces import virtual
-    except ImportError:  # pragma: no cover
-        return False
-    with getattr(virtual, "channels_lock", contextlib.nullcontext()):  # python-can's lock for channel lists
-        q = getattr(bus, "queue", None)
-        channel = getattr(bus, "channel", None)
-        if (type(bus) is not getattr(virtual, "VirtualBus", None) or type(q) is not queue.Queue or q.maxsize != 0
-                or not q.empty() or not isinstance(channel, list) or sum(c is q for c in channel) != 1):
-            return False
-        sq = queue.SimpleQueue()
-        channel[next(i for i, c in enumerate(channel) if c is q)] = sq
-        bus.queue = sq
-    return True
 
 
 class Frame:
@@ -131,13 +49,16 @@ class TimedBus:
 
     ``nodes`` maps a node name to its receive handler ``handler(can_id, data, t_ns)``.
     ``on_frame(frame, msg)`` is called at each completion with the python-can message as received.
+    ``speedups``: use :mod:`smctl.bus._pycan_speedups` where it applies (None: its ``ENABLED``);
+    False: python-can's public path only.
     """
 
     INF = 1 << 62
-    #: give each virtual bus a C ``queue.SimpleQueue`` as its receive queue (see _use_simple_queue)
+    #: with the speed-ups, give each virtual bus a C ``queue.SimpleQueue`` as its receive queue
     FAST_QUEUES = True
 
-    def __init__(self, bitrate, node_names, interface="virtual", channel=None, on_frame=None, recv_timeout=None):
+    def __init__(self, bitrate, node_names, interface="virtual", channel=None, on_frame=None, recv_timeout=None,
+                 speedups=None):
         self.bit_ns = 1_000_000_000 // bitrate
         self.interface = interface
         if channel is None and interface == "virtual":  # a private channel per run
@@ -154,9 +75,10 @@ class TimedBus:
         except BaseException:
             self.shutdown()  # the ones already open
             raise
-        if interface == "virtual" and self.FAST_QUEUES:
+        self.speedups = _pycan_speedups.ENABLED if speedups is None else bool(speedups)
+        if interface == "virtual" and self.FAST_QUEUES and self.speedups:
             for bus in self.buses.values():
-                _use_simple_queue(bus)
+                _pycan_speedups.fast_receive_queue(bus)
         self.handlers = {}
         self.recv_timeout = 0.0 if interface == "virtual" else (recv_timeout or 1.0)
         self.on_frame = on_frame
@@ -174,16 +96,10 @@ class TimedBus:
         self._routes = None
 
     def _make_routes(self):
-        """sender -> (its bus, its reusable message or None, ((name, bus, handler), ...) of the others).
-
-        The virtual bus deep-copies a sent message for every receiver and keeps no reference
-        to it, so each sender's frames go out in one message object, refilled per frame; other
-        interfaces get a new message per frame.
-        """
+        """sender -> (its ``send(can_id, data, timestamp)`` on its bus, ((name, bus, handler), ...) of the others)."""
         buses = self.buses
-        reuse = self.interface == "virtual"
         self._routes = {
-            sender: (bus, _Message.standard(0, b"", 0.0) if reuse else None,
+            sender: (_pycan_speedups.frame_sender(bus, self.speedups),
                      tuple((name, b, self.handlers.get(name)) for name, b in buses.items() if name != sender))
             for sender, bus in buses.items()
         }
@@ -240,16 +156,8 @@ class TimedBus:
         self.next_ns = self.INF
         self.busy_ns += t - f.start_ns
         self.frames += 1
-        tx_bus, msg, receivers = (self._routes or self._make_routes())[f.sender]
-        data = f.data
-        if msg is None:
-            msg = _Message.standard(f.can_id, data, t / 1e9)
-        else:
-            msg.timestamp = t / 1e9
-            msg.arbitration_id = f.can_id
-            msg.data = bytearray(data)
-            msg.dlc = len(data)
-        tx_bus.send(msg)
+        send, receivers = (self._routes or self._make_routes())[f.sender]
+        send(f.can_id, f.data, t / 1e9)
         received = None
         self._delivering = True
         timeout = self.recv_timeout
