@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from smctl.sim.plants.arm_model import Arm2, ArmModel
+from smctl.model.arm import Arm2, ArmModel
 from smctl.sim.plants.arm import ArmPlant, Wall
 
 

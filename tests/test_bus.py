@@ -82,7 +82,7 @@ def test_frame_logging_fast_path_equals_the_dict_path(tmp_path):
     from smctl.runlog.frames import FrameLog
     from smctl.runlog.logger import McapLogger
     from smctl.experiment import prepare
-    from smctl.sim.loop import RunIO
+    from smctl.sim.runio import RunIO
 
     from conftest import EXPERIMENTS
 

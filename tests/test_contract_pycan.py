@@ -7,8 +7,8 @@ node must receive the same messages (every public field of ``can.Message``: id, 
 timestamp, flags, channel, direction) in the same order, every handler and ``on_frame`` call
 must be the same, and each received message must equal the ``can.Message`` built the public way
 for its frame. Then a real run of experiments/fig1c_eq42.yaml with the speed-ups off must log the
-same messages on every topic as with them on: byte-identical payloads but for the formatting of
-some decoded floats, a known difference outside smctl/bus (a strict xfail). The speed-ups must be
+same messages on every topic as with them on, byte for byte (the run logs a standard frame the same
+way whichever message class python-can delivers it in). The speed-ups must be
 in effect for the python-can versions pyproject.toml allows, and be left out where python-can
 looks different.
 """
@@ -219,12 +219,6 @@ def test_real_run_logs_the_same_messages_without_speedups(real_runs):
             assert fast[topic] == public[topic], topic
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "outside smctl/bus: RunIO.on_frame (smctl/sim/runio.py) logs a frame through FrameLog.standard only if "
-    "the received message's class is TimedBus's FastMessage, else through FrameLog.dicts "
-    "(smctl/runlog/frames.py), and the two encode some decoded floats differently (orjson: "
-    "0.00002996056226339143, json: 2.996056226339143e-05); python-can's public path delivers plain "
-    "can.Message objects"))
 def test_real_run_payloads_byte_identical_without_speedups(real_runs):
     fast, public = real_runs["fast"][0], real_runs["public"][0]
     assert fast == public

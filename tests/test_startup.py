@@ -86,7 +86,9 @@ def test_validate_loads_only_what_validation_needs(tmp_path):
         assert not loaded(modules, lib), (lib, loaded(modules, lib))
     for stage in ("smctl.sim", "smctl.runlog", "smctl.metrics", "smctl.shadow", "smctl.sweep", "smctl.experiment",
                   "smctl.bus.dbc", "smctl.bus.timed", "firmware_model.drive"):
-        assert not loaded(modules, stage), (stage, loaded(modules, stage))
+        # (the log contract's constants, the LSBs of the firmware's formats, are what resolution checks with)
+        assert not [m for m in loaded(modules, stage) if m not in ("smctl.runlog", "smctl.runlog.contract")], \
+            (stage, loaded(modules, stage))
     assert {m for m in modules if m.startswith("smctl.analysis")} <= {"smctl.analysis",
                                                                       "smctl.analysis.export_formats"}
 

@@ -1,7 +1,7 @@
 """References of the spec as functions of experiment time: ``reference(t) -> (position, velocity)``.
 
 The host samples them once per cycle for the setpoint frames (:mod:`smctl.sim.host`); the bounds
-a reference can reach are checked before a run (``smctl.resolve.reference_bounds``).
+a reference can reach are checked before a run (``smctl.resolve.reference.reference_bounds``).
 """
 
 from __future__ import annotations

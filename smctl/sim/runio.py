@@ -34,8 +34,6 @@ class RunIO:
     "process" or "inline"); the file is the same either way.
     """
 
-    from smctl.bus.timed import _Message
-
     def __init__(self, spec, mcap_path, writer="auto"):
         try:  # the bus first: if it cannot be opened, nothing is written
             self.bus = TimedBus(spec.can.bitrate, ["host", "drive"], interface=spec.can.interface,
@@ -62,10 +60,11 @@ class RunIO:
         return self.bus.frames
 
     def on_frame(self, f, msg):
-        """Log a completed frame: as one of TimedBus's own messages (a standard data frame, flags
-        False, as it built it, with the frame's id and length) from its values; else from ``msg``."""
+        """Log a completed frame: a standard data frame (11-bit id, not remote, not an error frame) with
+        the frame's id and length from the frame's values; anything else from ``msg`` as received."""
         data = f.data
-        if msg.__class__ is self._Message and msg.arbitration_id == f.can_id and msg.dlc == len(data):
+        if (msg.arbitration_id == f.can_id and msg.dlc == len(data) and not msg.is_extended_id
+                and not msg.is_remote_frame and not msg.is_error_frame):
             self._standard(f.end_ns, f.can_id, f.sender, data, f.bits, f.start_ns - f.ready_ns)
         else:
             self._dicts(f.end_ns, msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame, msg.is_error_frame,

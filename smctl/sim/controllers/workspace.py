@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from smctl.metrics.workspace import REC_KEYS, WsMetrics
-from smctl.resolve import nominal_force, nominal_mass_matrix, ws_manifold_slopes
+from smctl.resolve.workspace import nominal_force, nominal_mass_matrix, ws_manifold_slopes
 from smctl.runlog import contract as L
 from smctl.runlog import schemas
 from smctl.runlog.contract import (F_LSB, IREF_LSB, MODE_NAMES, MODES, WS_FIXED_KEYS, WS_FLOAT_KEYS, WS_IN_LSB,

@@ -1,13 +1,13 @@
 """The n-link arm driven by joint currents, with contact walls (eq. 45) and mass changes (Fig. 4).
 
-The arm model itself (mass matrix, bias torques, the two-link closed form) is :mod:`smctl.sim.plants.arm_model`.
+The arm model itself (mass matrix, bias torques, the two-link closed form) is :mod:`smctl.model.arm`.
 """
 
 from __future__ import annotations
 
 import math
 
-from smctl.sim.plants.arm_model import Arm2, ArmModel
+from smctl.model.arm import Arm2, ArmModel
 
 
 class Wall:
@@ -43,7 +43,7 @@ class Wall:
 
 
 class ArmPlant:
-    """An arm (smctl.sim.plants.arm_model) driven by joint currents: ``tau_j = KT_j i_j``; contact walls; mass changes.
+    """An arm (smctl.model.arm) driven by joint currents: ``tau_j = KT_j i_j``; contact walls; mass changes.
 
     Mass changes take effect at the first control tick at or after their time. ``advance`` replaces
     ``q``, ``qd``, ``cur``, ``force``, ``tip`` and ``tip_velocity`` with new objects rather than
