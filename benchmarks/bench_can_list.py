@@ -4,7 +4,7 @@
     python benchmarks/bench_can_list.py --messages 200000    # quicker
     python benchmarks/bench_can_list.py --keep /tmp/big.mcap # keep (or reuse) the synthetic file
 
-The file: a synthetic smctl-layout MCAP written with ``smctl.runlog.mcaplog.McapLogger`` (64 KiB zstd
+The file: a synthetic smctl-layout MCAP written with ``smctl.runlog.logger.McapLogger`` (64 KiB zstd
 chunks, as a run writes them): the ``smctl.dbc`` attachment, metadata ``smctl.run`` with
 ``resolved`` (``bit_ns`` 1000, i.e. 1 Mbit/s, ``T_ns`` 1 ms) and ``t0_ns``, and ``--messages``
 ``/can/frames`` messages like a real run's (schema ``smctl.CanFrame``): a 1 ms host cycle of SYNC

@@ -4,7 +4,7 @@
     python benchmarks/bench_compare.py --messages 200000  # quicker
 
 A synthetic log in the smctl layout (docs/mcap-layout.md) is written with
-``smctl.runlog.mcaplog.McapLogger`` (64 KiB zstd chunks, the runner's defaults): ``/axis0/fixed`` and
+``smctl.runlog.logger.McapLogger`` (64 KiB zstd chunks, the runner's defaults): ``/axis0/fixed`` and
 ``/axis0/float`` messages alternating at 1 kHz (half the messages each), shaped like the real ones
 (``t, error, sigma, iref, saturated`` plus the raw integers on the fixed topic; float values
 within a fraction of an LSB of the fixed ones) and an ``smctl.run`` metadata record (``lsb``,

@@ -16,7 +16,7 @@ directory, and reports:
 * ``ru_maxrss`` of this process (peak resident set, whole process).
 
 The logger is ``smctl.runlog.logger.McapLogger`` (or, for a checkout from before the split,
-``smctl.runlog.mcaplog.McapLogger``).
+``smctl.runlog.logger.McapLogger``).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import _common  # noqa: E402,F401
 try:
     from smctl.runlog.logger import McapLogger  # noqa: E402
 except ImportError:  # an older checkout
-    from smctl.runlog.mcaplog import McapLogger  # noqa: E402
+    from smctl.runlog.logger import McapLogger  # noqa: E402
 
 
 def measure(n_messages: int, channels: int, trace: bool = True) -> dict:

@@ -64,7 +64,7 @@ from _common import ROOT, best_median, table  # noqa: E402
 
 import yaml  # noqa: E402
 
-from smctl.sweep import run_sweep  # noqa: E402
+from smctl.sweep.run import run_sweep  # noqa: E402
 
 BASE = ROOT / "experiments" / "fig1c_eq42.yaml"
 RATIO_2_OVER_1 = 0.6

@@ -1,7 +1,7 @@
 """``smctl can list/dump/stats/export`` and the python-can ``.mcap`` plugin (smctl.runlog.can_plugin).
 
 Expected values come from the raw ``/can/frames`` messages read with mcap's own reader and
-``json.loads`` (not smctl.runlog.mcaplog), from cantools' and python-can's own parsers, or from the
+``json.loads`` (not smctl.runlog.mcap.reader), from cantools' and python-can's own parsers, or from the
 definitions (can-utils' log format, the bus-time model of docs/mcap-layout.md).
 """
 

@@ -1,7 +1,7 @@
 """`smctl compare`: shadow comparison inside a run, and two runs against each other.
 
 Expected values are computed here from the raw messages, read with mcap's own reader and
-``json.loads`` (not smctl.runlog.mcaplog), never copied from a run.
+``json.loads`` (not smctl.runlog.mcap.reader), never copied from a run.
 """
 
 from __future__ import annotations

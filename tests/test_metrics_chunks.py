@@ -112,3 +112,20 @@ def test_work_space_metrics_in_chunks_equal_the_whole_record(monkeypatch, tmp_pa
             assert want["branch_switches"] > 0 and want["force_error_settled"] is not None
         else:
             assert want["impedance_residual"] is not None
+
+
+def test_a_long_window_is_taken_in_segments_with_the_same_meaning():
+    """Up to HF_SEGMENT samples the spectrum of the whole window; beyond, segments averaged: for a tone
+    above the cut-off both give its RMS, a/sqrt(2); a tone below it gives ~0."""
+    from smctl.metrics.joint import hf_rms_segments
+
+    T = 1e-3
+    for n in (5000, 20011):  # (20011: a prime length, as a window often is)
+        k = np.arange(n)
+        hi = 3.0 * np.sin(2 * np.pi * 210.0 * k * T) + 0.4
+        lo = 3.0 * np.sin(2 * np.pi * 5.0 * k * T)
+        whole = hf_rms_segments(lambda a, c: hi[a:a + c], n, T, 50.0)
+        assert whole == hf_rms(hi, T, 50.0)  # one segment: exactly the whole window
+        seg = hf_rms_segments(lambda a, c: hi[a:a + c], n, T, 50.0, segment=1024)
+        assert seg == pytest.approx(3.0 / np.sqrt(2), rel=2e-3) and whole == pytest.approx(3.0 / np.sqrt(2), rel=1e-3)
+        assert hf_rms_segments(lambda a, c: lo[a:a + c], n, T, 50.0, segment=1024) < 0.05

@@ -15,7 +15,9 @@ u is the applied current):
   the whole run if never reached), ``sum |u(k) - u(k-1)| / time span`` (A/s).
 * ``control_hf_rms``: RMS of the part of u above metrics.hf_cutoff (A) in the same window, from
   the one-sided spectrum of u sampled at 1/T (Parseval over the FFT bins above the cut-off).
-  Chattering is a property of the sliding phase; the reaching transient is excluded.
+  Chattering is a property of the sliding phase; the reaching transient is excluded. A window of
+  more than 2**19 samples (8.7 min at 1 kHz) is taken in segments of at most that many, their
+  powers averaged (:func:`hf_rms_segments`).
 * ``fixed_float_max_diff``: max |iref_fixed - iref_float| over the run (A, and in iref LSB).
 
 :class:`JointMetrics` takes the record in chunks (tick order) and keeps only running sums, extremes
@@ -31,8 +33,12 @@ import tempfile
 import numpy as np
 
 
-def hf_rms(u, T, cutoff):
-    """RMS of ``u`` above ``cutoff`` Hz (Parseval over the one-sided spectrum's bins above it).
+#: windows of ``control_hf_rms`` longer than this many samples are taken in segments (see hf_rms_segments)
+HF_SEGMENT = 1 << 19
+
+
+def hf_power(u, T, cutoff):
+    """Mean power of ``u`` above ``cutoff`` Hz (Parseval over the one-sided spectrum's bins above it).
 
     The arithmetic of ``np.abs(rfft(u - mean)) ** 2 / n**2`` with the one-sided doubling, done in
     place where it can be (the same values, a third of the temporary memory)."""
@@ -51,7 +57,29 @@ def hf_rms(u, T, cutoff):
     if n % 2 == 0:
         power[-1] /= 2.0
     mask = np.fft.rfftfreq(n, T) > cutoff
-    return float(np.sqrt(power[mask].sum()))
+    return power[mask].sum()
+
+
+def hf_rms(u, T, cutoff):
+    """RMS of ``u`` above ``cutoff`` Hz over the whole of ``u`` (:func:`hf_power`)."""
+    return float(np.sqrt(hf_power(u, T, cutoff)))
+
+
+def hf_rms_segments(read, n, T, cutoff, segment=HF_SEGMENT):
+    """RMS above ``cutoff`` of a window of ``n`` samples that ``read(start, count)`` returns: the whole
+    window's spectrum when ``n <= segment``; otherwise the window in ``ceil(n / segment)`` consecutive
+    segments of (nearly) equal length, each with its own mean and spectrum, their powers averaged
+    weighted by length (Welch's estimate with rectangular, non-overlapping segments). Memory is
+    bounded by one segment's FFT (an FFT of a length with a large prime factor takes several
+    times its input: 500 MB for an hour at 1 kHz taken whole)."""
+    if n <= segment:
+        return hf_rms(read(0, n), T, cutoff)
+    m = -(-n // segment)
+    edges = [(i * n) // m for i in range(m + 1)]
+    total = 0.0
+    for a, b in zip(edges, edges[1:]):
+        total += float(hf_power(read(a, b - a), T, cutoff)) * (b - a)
+    return float(np.sqrt(total / n))
 
 
 def nanmax(a, b):
@@ -156,10 +184,12 @@ class JointMetrics:
         tv = self.tv_reach if reached else self.tv_all
         out["control_tv_per_s"] = float(tv / (nw * T)) if nw > 1 else 0.0
         self._u.flush()
-        self._u.seek(8 * k0)
-        uw = np.fromfile(self._u, dtype=np.float64, count=nw)
-        out["control_hf_rms"] = hf_rms(uw, T, self.cutoff)
-        del uw
+
+        def read(start, count):
+            self._u.seek(8 * (k0 + start))
+            return np.fromfile(self._u, dtype=np.float64, count=count)
+
+        out["control_hf_rms"] = hf_rms_segments(read, nw, T, self.cutoff)
         if self.ff_max is not None:
             out["fixed_float_max_diff"] = self.ff_max
             out["fixed_float_max_lsb"] = float(self.ff_max / self.iref_lsb)

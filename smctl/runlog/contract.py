@@ -1,7 +1,7 @@
 """The run log's contract, defined once: file name, topics, schema names, message keys, units, LSBs,
 metadata names and keys (docs/mcap-layout.md says the same in prose).
 
-The writer (``smctl.sim``, ``smctl.runlog.frames``), the readers (``smctl.runlog.mcaplog``,
+The writer (``smctl.sim``, ``smctl.runlog.frames``), the readers (``smctl.runlog.mcap.reader``,
 ``smctl.analysis``), compare, the plots, the sweeps and the DBC generator take their names from
 here. The LSBs come from the firmware's register formats (``firmware_model.registers``), so the
 host's scaling of a raw integer is the firmware's by construction.

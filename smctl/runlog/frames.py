@@ -1,6 +1,6 @@
 """The CAN topics of a run log: ``/can/frames`` and ``/can/decoded/<Message>``, from frames' fields.
 
-:class:`FrameLog` lives beside the :class:`~smctl.runlog.mcaplog.McapLogger` it writes to: in the run's
+:class:`FrameLog` lives beside the :class:`~smctl.runlog.logger.McapLogger` it writes to: in the run's
 process, or in the log-writer process (:mod:`smctl.runlog.writer_process`), which then does this encoding
 while the run goes on. It is given plain values (times, ids, bytes, strings), never python-can
 objects, so that both places give the same bytes.

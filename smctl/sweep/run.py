@@ -191,7 +191,7 @@ def _preload(plots=False):
         import matplotlib.figure  # noqa: F401
 
 
-_PRELOAD = ["smctl.sweep.run", "smctl.sim.loop", "smctl.experiment", "smctl.runlog.mcaplog", "numpy"]
+_PRELOAD = ["smctl.sweep.run", "smctl.sim.loop", "smctl.experiment", "smctl.runlog.logger", "smctl.runlog.mcap.reader", "numpy"]
 _PRELOAD_PLOTS = ["matplotlib.figure", "matplotlib.backends.backend_agg"]
 
 
