@@ -15,17 +15,8 @@ Worker processes of the local pool are reused for all points and forked from thi
 the simulation modules are imported (no per-point start-up or import cost); when other threads are
 alive here (fork would be unsafe) a forkserver preloaded with the same modules is used instead.
 
-Lyapunov metrics (computed per point from the logged ``/axis0/plant.sigma``, the plant's true
-sigma, in the window ``[lyapunov.start, lyapunov.end)``), with ``v = sigma^2 / 2``:
-
-* ``v_start``: v at the first sample of the window.
-* ``v_end_ratio``: the largest v over the last ``lyapunov.end_fraction`` of the window, divided by
-  ``v_start`` ("v at the end", taken as its worst sample there, not one lucky sample).
-* ``v_climb``: ``max over s <= t of (v(t) - v(s))``, divided by ``v_start``: the largest amount by
-  which v ever rises above a value it had earlier in the window. Equivalently the largest gap
-  between v and its suffix maximum ``max_{s >= t} v(s)`` (the tightest non-increasing envelope of v).
-  It is 0 exactly when v is non-increasing over the window, so ``v_climb <= tol`` is "v is
-  non-increasing within tol of its start value".
+The Lyapunov metrics of a point (v = sigma^2 / 2 from its logged ``/axis0/plant.sigma``) are
+:mod:`smctl.metrics.lyapunov`'s.
 """
 
 from __future__ import annotations
@@ -41,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from smctl.errors import UserError
+from smctl.metrics.lyapunov import lyapunov_metrics
 from smctl.sweep.plots import OVERLAY_JOBS
 
 TRACE_MAX = 4000  # samples per point returned for the overlay plots
@@ -73,25 +65,6 @@ def _worker_init(stop_event):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if _SIG_STOP is not None:
         signal.signal(_SIG_STOP, signal.SIG_IGN)
-
-
-def lyapunov_metrics(t, sigma, start, end, end_fraction):
-    """v_start, v_end_ratio, v_climb of v = sigma^2/2 over [start, end) (see the module docstring)."""
-    import numpy as np
-
-    t = np.asarray(t, dtype=float)
-    sigma = np.asarray(sigma, dtype=float)
-    w = (t >= start) & (t < end)
-    v = 0.5 * sigma[w] ** 2
-    if len(v) == 0:
-        return {"v_start": None, "v_end_ratio": None, "v_climb": None}
-    v0 = float(v[0])
-    n_end = max(1, int(math.ceil(end_fraction * len(v) - 1e-9)))
-    v_end = float(np.max(v[-n_end:]))
-    climb = float(np.max(v - np.minimum.accumulate(v)))
-    if not v0 > 0:
-        return {"v_start": v0, "v_end_ratio": None, "v_climb": None}
-    return {"v_start": v0, "v_end_ratio": v_end / v0, "v_climb": climb / v0}
 
 
 def _read_plant(run_dir):
