@@ -47,7 +47,7 @@ from smctl.sim import loop as runner  # noqa: E402
 from smctl.bus.bits import frame_bit_length  # noqa: E402
 from smctl.shadow.joint import FloatEq17, FloatEq42, FloatSign  # noqa: E402
 from smctl.metrics.joint import compute  # noqa: E402
-from smctl.sim.plants import make_plant  # noqa: E402
+from smctl.plants import make_plant  # noqa: E402
 from smctl.experiment import prepare  # noqa: E402
 from smctl.runlog.contract import IREF_LSB, POS_LSB  # noqa: E402
 from smctl.sim.hal import SimHal  # noqa: E402

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from smctl.model.arm import Arm2, ArmModel
-from smctl.sim.plants.arm import ArmPlant, Wall
+from smctl.plants.arm_model import Arm2, ArmModel
+from smctl.plants.arm import ArmPlant, Wall
 
 
 def _rk4_free(model, q, qd, h, n):

@@ -78,7 +78,7 @@ def test_fast_path_is_chosen_only_for_one_joint():
         ctl = Stub.__new__(JointController) if "workspace" not in data else Stub()
         if isinstance(ctl, JointController):
             from smctl.sim.firmware import backend
-            from smctl.sim.plants import make_plant
+            from smctl.plants import make_plant
 
             ctl.axes = list(range(len(spec.axes)))
             ctl.firmware = backend("python")

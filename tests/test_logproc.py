@@ -155,7 +155,7 @@ def test_a_dead_writer_is_reported(tmp_path):
 
 def test_an_exception_in_the_run_still_finishes_the_log(tmp_path, monkeypatch):
     spec, text, res = prepare(EXPERIMENTS / "fig1c_eq42.yaml")
-    from smctl.sim import plants
+    from smctl import plants
 
     calls = {"n": 0}
     cls = type(plants.make_plant(spec))
@@ -336,7 +336,7 @@ def test_writing_after_close_is_an_error(tmp_path):
 def test_an_interrupted_work_space_run_has_its_metrics_and_log(tmp_path, monkeypatch, writer):
     """Ctrl-C in the middle of a Fig. 4 run: the shadow's record comes back from the writer and is
     cut to the ticks the run completed."""
-    from smctl.sim.plants import arm as arm_plant
+    from smctl.plants import arm as arm_plant
 
     calls = {"n": 0}
     orig = arm_plant.ArmPlant.advance

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from smctl.shadow.joint import FloatEq17
-from smctl.sim.plants.second_order import PaperLoad, SecondOrderPlant
+from smctl.plants.second_order import PaperLoad, SecondOrderPlant
 
 
 def _closed_form(t, u, x1_0, x2_0, gain, i0, amp, w, ts, t_start):

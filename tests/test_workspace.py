@@ -213,8 +213,8 @@ def test_workspace_tracking_law_theory_linear_zone():
     from firmware_model.protocol import STATE_RUN, WS_TRACKING
     from firmware_model.registers import WS_POS_Q
     from firmware_model.workspace import WorkspaceNode
-    from smctl.model.arm import Arm2
-    from smctl.sim.plants.arm import ArmPlant
+    from smctl.plants.arm_model import Arm2
+    from smctl.plants.arm import ArmPlant
 
     q0 = [2.0794931686378844, -1.2661036727794988]
     model = Arm2([1.0, 1.0], [0.5, 1.0], [0.02, 0.02], g0=0.0)  # no gravity: the loop alone

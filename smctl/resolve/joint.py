@@ -12,7 +12,7 @@ from firmware_model.params import CompileError, Design, compile_design
 
 from smctl.bus.bits import worst_case_bits
 from smctl.errors import UserError
-from smctl.model.arm import ArmModel, solve
+from smctl import plants
 from smctl.resolve.reference import check_reference_range
 from smctl.resolve.resolved import AxisResolved, Resolved
 from smctl.resolve.timing import NS, check_cycle, grid, traffic
@@ -28,22 +28,8 @@ def cycle_frames(n_axes=1, telemetry_divider=1):
 
 
 def nominal_gains(spec: Spec) -> list[float]:
-    """Default nominal G*Bi per axis: the plant gain (second order), or for the arm ``KT_j (M^-1)_jj`` at
-    the initial pose: the joint's own acceleration per ampere of its own current, the other joints'
-    currents held (their effect is the coupling disturbance). ``KT_j / M_jj`` would understate it: on a
-    coupled arm the ratio of true to nominal gain then reaches ~2.2, past the stable range
-    4/(2 + T d) of the incremental law."""
-    p = spec.plant
-    if p.kind == "second_order":
-        return [p.gain]
-    model = ArmModel([l.length for l in p.links], [l.mass for l in p.links], p.rotor_inertia, p.gravity)
-    M = model.mass_matrix(p.initial_position)
-    n = len(M)
-    gains = []
-    for j, kt in enumerate(p.torque_constant):
-        e = [1.0 if k == j else 0.0 for k in range(n)]
-        gains.append(kt * solve(M, e)[j])
-    return gains
+    """Default nominal G*Bi per axis: the plant kind's own (:func:`smctl.plants.nominal_gains`)."""
+    return plants.nominal_gains(spec)
 
 
 def _resolve_axis(spec, file, i, ax, runs_on, T_ns, default_gain, prefix):

@@ -13,7 +13,7 @@ from firmware_model.params import CompileError, WsDesign, compile_workspace
 
 from smctl.bus.bits import worst_case_bits
 from smctl.errors import UserError
-from smctl.model.arm import Arm2
+from smctl.plants.arm_model import Arm2
 from smctl.resolve.reference import check_reference_range
 from smctl.resolve.resolved import AxisResolved, Resolved
 from smctl.resolve.timing import check_cycle, grid, traffic

@@ -1,7 +1,7 @@
 """One run: the tick loop every kind of run goes through.
 
 :func:`run` assembles a run from its parts: the timed python-can bus and the log
-(:class:`~smctl.sim.runio.RunIO`), the plant (:mod:`smctl.sim.plants`, by ``plant.kind``), the
+(:class:`~smctl.sim.runio.RunIO`), the plant (:mod:`smctl.plants`, by ``plant.kind``), the
 controller kind (:mod:`smctl.sim.controllers`: its firmware nodes behind their HALs, made by a
 firmware backend, :mod:`smctl.sim.firmware`; its float shadow; its host) and the event pump. It
 configures the firmware over CAN, then steps :func:`ticks` (or the fast path of
@@ -26,7 +26,7 @@ from smctl.runlog import contract as L
 from smctl.runlog.writer_process import sigint_ignored
 from smctl.sim import controllers, fastpath
 from smctl.sim.firmware import backend
-from smctl.sim.plants import make_plant
+from smctl.plants import make_plant
 from smctl.sim.runio import BusUnavailable, EventPump, RunIO  # noqa: F401  (BusUnavailable: raised by run)
 
 

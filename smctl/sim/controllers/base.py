@@ -4,7 +4,7 @@ The loop (:mod:`smctl.sim.loop`) knows a controller only through these members; 
 a kind (its firmware nodes, HALs, float shadow, record, log channels) is its own.
 
 Built as ``Kind(res, io, plant, firmware)``: the resolved spec, the run's :class:`~smctl.sim.runio.RunIO`
-(bus and log: register the kind's log channels here), the plant (:mod:`smctl.sim.plants`) and the
+(bus and log: register the kind's log channels here), the plant (:mod:`smctl.plants`) and the
 firmware backend (:mod:`smctl.sim.firmware`), which makes the firmware nodes.
 """
 

@@ -101,6 +101,11 @@ class SecondOrderPlant:
         self.qd[0] = x2
 
 
+def nominal_gains(spec):
+    """The gain the law is designed with by default: the plant's own, G*Bi = gain."""
+    return [spec.plant.gain]
+
+
 def build(spec):
     """The plant of a spec with ``plant.kind: second_order``."""
     p = spec.plant

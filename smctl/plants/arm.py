@@ -1,13 +1,13 @@
 """The n-link arm driven by joint currents, with contact walls (eq. 45) and mass changes (Fig. 4).
 
-The arm model itself (mass matrix, bias torques, the two-link closed form) is :mod:`smctl.model.arm`.
+The arm model itself (mass matrix, bias torques, the two-link closed form) is :mod:`smctl.plants.arm_model`.
 """
 
 from __future__ import annotations
 
 import math
 
-from smctl.model.arm import Arm2, ArmModel
+from smctl.plants.arm_model import Arm2, ArmModel, solve
 
 
 class Wall:
@@ -43,7 +43,7 @@ class Wall:
 
 
 class ArmPlant:
-    """An arm (smctl.model.arm) driven by joint currents: ``tau_j = KT_j i_j``; contact walls; mass changes.
+    """An arm (smctl.plants.arm_model) driven by joint currents: ``tau_j = KT_j i_j``; contact walls; mass changes.
 
     Mass changes take effect at the first control tick at or after their time. ``advance`` replaces
     ``q``, ``qd``, ``cur``, ``force``, ``tip`` and ``tip_velocity`` with new objects rather than
@@ -209,6 +209,22 @@ class ArmPlant:
         self.tip = x, y = (l1 * c1 + l2 * c12, l1 * s1 + l2 * s12)
         self.tip_velocity = vx, vy = (-l1 * s1 * v1 - l2 * s12 * w12, l1 * c1 * v1 + l2 * c12 * w12)
         self.force = list(wall_forces(t + n * h, x, y, vx, vy)) if walls else [0.0, 0.0]
+
+
+def nominal_gains(spec):
+    """Default nominal G*Bi per joint: ``KT_j (M^-1)_jj`` at the initial pose, the joint's own
+    acceleration per ampere of its own current with the other joints' currents held (their effect is
+    the coupling disturbance). ``KT_j / M_jj`` would leave out the coupling through the other joints'
+    inertia; docs/choices.md compares the two on the shipped arm."""
+    p = spec.plant
+    model = ArmModel([l.length for l in p.links], [l.mass for l in p.links], p.rotor_inertia, p.gravity)
+    M = model.mass_matrix(p.initial_position)
+    n = len(M)
+    gains = []
+    for j, kt in enumerate(p.torque_constant):
+        e = [1.0 if k == j else 0.0 for k in range(n)]
+        gains.append(kt * solve(M, e)[j])
+    return gains
 
 
 def build(spec):
