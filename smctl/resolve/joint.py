@@ -81,7 +81,7 @@ def _resolve_axis(spec, file, i, ax, runs_on, T_ns, default_gain, prefix):
 def resolve_joint(spec: Spec, file, runs_on: str | None = None) -> Resolved:
     """A joint-space spec resolved (UserError naming the field for anything a run could not do)."""
     axes_spec = spec.axes
-    single = spec.plant.kind == "second_order"
+    single = spec.plant.kind != "arm"  # one axis, its fields at the top level
     c0 = axes_spec[0].controller
     runs_on = runs_on or c0.runs_on
     g = grid(spec, file, c0.T, "controller.T" if single else "axes.0.controller.T")

@@ -47,7 +47,7 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
     flaw = a.flaw
     exact = a.exact
     step = flaw.step_exact if exact else flaw.step
-    acceleration = plant.acceleration
+    acceleration = plant.acceleration if exact else None  # (law 17's exact dsigma/dt only)
     load_current = plant.load_current
     C = a.C
     adc_off = hal.adc_offset

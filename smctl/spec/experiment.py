@@ -313,13 +313,14 @@ def parse_spec(data, file) -> Spec:
         first = errs[0]
         more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
         raise UserError(file, _loc(first["loc"]), _explain(first) + more) from None
-    if spec.plant.kind == "second_order":
+    if spec.plant.kind != "arm":  # a one-axis plant (second_order, and any other kind but the arm)
+        kind = spec.plant.kind
         if spec.workspace is not None:
             raise UserError(file, "workspace", "expected plant kind arm with 2 links for a work-space controller")
         if spec.controller is None:
-            raise UserError(file, "controller", "required field is missing (plant kind second_order has one axis)")
+            raise UserError(file, "controller", f"required field is missing (plant kind {kind} has one axis)")
         if spec.axes is not None:
-            raise UserError(file, "axes", "expected no axes list for plant kind second_order (use controller)")
+            raise UserError(file, "axes", f"expected no axes list for plant kind {kind} (use controller)")
         spec.axes = [AxisSpec(controller=spec.controller, reference=spec.reference, assertions=spec.assertions)]
     else:
         n = len(spec.plant.links)
