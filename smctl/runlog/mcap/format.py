@@ -43,3 +43,17 @@ U64_MAX = T_MAX - 1
 
 #: every module with a fallback takes its public path (for checking the fallbacks)
 PUBLIC_ONLY = os.environ.get("SMCTL_RUNLOG_PUBLIC_API", "") not in ("", "0")
+
+
+def append_message(buf: bytearray, chunk_index: dict, channel_id: int, log_time: int, data: bytes,
+                   sequence: int) -> int:
+    """Append one message record to the open chunk ``buf`` and its (log time, offset) to the chunk's
+    index of ``channel_id``, as the logger's hot paths do inline; returns the chunk's new length."""
+    header = MSG_REC.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence & 0xFFFFFFFF, log_time, log_time)
+    index = chunk_index.get(channel_id)
+    if index is None:
+        index = chunk_index[channel_id] = []
+    index += (log_time, len(buf))
+    buf += header
+    buf += data
+    return len(buf)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import Dict
 
-from smctl.runlog.mcap.format import MSG_BODY, MSG_DATA, MSG_REC, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA, REC
+from smctl.runlog.mcap.format import MSG_BODY, MSG_DATA, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA, REC, append_message
 
 __all__ = ["PublicWriter"]
 
@@ -85,15 +85,7 @@ class PublicWriter:
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, sequence: int) -> None:
         """One message, as the logger's hot paths add it (for the probe and slow callers)."""
-        buf = self.buf
-        header = MSG_REC.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence & 0xFFFFFFFF, log_time, log_time)
-        index = self.chunk_index.get(channel_id)
-        if index is None:
-            index = self.chunk_index[channel_id] = []
-        index += (log_time, len(buf))
-        buf += header
-        buf += data
-        if len(buf) > self._chunk_size:
+        if append_message(self.buf, self.chunk_index, channel_id, log_time, data, sequence) > self._chunk_size:
             self.finalize_chunk()
 
     def add_metadata(self, name: str, data: Dict[str, str]) -> None:

@@ -36,16 +36,15 @@ from typing import Dict
 
 from smctl.runlog.mcap import _records
 from smctl.runlog.mcap.format import (
+    append_message,
     CHUNK_REC,
     MAGIC,
     MSG_INDEX,
-    MSG_REC,
     OP_ATTACHMENT_INDEX,
     OP_CHANNEL,
     OP_CHUNK,
     OP_CHUNK_INDEX,
     OP_FOOTER,
-    OP_MESSAGE,
     OP_MESSAGE_INDEX,
     OP_METADATA_INDEX,
     OP_SCHEMA,
@@ -154,15 +153,7 @@ class LeanWriter:
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, sequence: int) -> None:
         """One message, as the logger's hot paths add it (for the probe and slow callers)."""
-        buf = self.buf
-        header = MSG_REC.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence & 0xFFFFFFFF, log_time, log_time)
-        index = self.chunk_index.get(channel_id)
-        if index is None:
-            index = self.chunk_index[channel_id] = []
-        index += (log_time, len(buf))
-        buf += header
-        buf += data
-        if len(buf) > self._chunk_size:
+        if append_message(self.buf, self.chunk_index, channel_id, log_time, data, sequence) > self._chunk_size:
             self.finalize_chunk()
 
     def add_metadata(self, name: str, data: Dict[str, str]) -> None:
