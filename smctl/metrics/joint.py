@@ -17,7 +17,7 @@ u is the applied current):
   the one-sided spectrum of u sampled at 1/T (Parseval over the FFT bins above the cut-off).
   Chattering is a property of the sliding phase; the reaching transient is excluded. A window of
   more than 2**19 samples (8.7 min at 1 kHz) is taken in segments of at most that many, their
-  powers averaged (:func:`hf_rms_segments`).
+  powers averaged (:func:`hf_rms_segments`: Welch's estimate, rectangular segments).
 * ``fixed_float_max_diff``: max |iref_fixed - iref_float| over the run (A, and in iref LSB).
 
 :class:`JointMetrics` takes the record in chunks (tick order) and keeps only running sums, extremes
@@ -65,21 +65,40 @@ def hf_rms(u, T, cutoff):
     return float(np.sqrt(hf_power(u, T, cutoff)))
 
 
+def _smooth_floor(n):
+    """The largest length <= n whose prime factors are 2, 3, 5 and 7 (an FFT of it is fast and lean)."""
+    best = 1
+    p2 = 1
+    while p2 <= n:
+        p3 = p2
+        while p3 <= n:
+            p5 = p3
+            while p5 <= n:
+                p7 = p5
+                while p7 <= n:
+                    best = max(best, p7)
+                    p7 *= 7
+                p5 *= 5
+            p3 *= 3
+        p2 *= 2
+    return best
+
+
 def hf_rms_segments(read, n, T, cutoff, segment=HF_SEGMENT):
     """RMS above ``cutoff`` of a window of ``n`` samples that ``read(start, count)`` returns: the whole
-    window's spectrum when ``n <= segment``; otherwise the window in ``ceil(n / segment)`` consecutive
-    segments of (nearly) equal length, each with its own mean and spectrum, their powers averaged
-    weighted by length (Welch's estimate with rectangular, non-overlapping segments). Memory is
-    bounded by one segment's FFT (an FFT of a length with a large prime factor takes several
-    times its input: 500 MB for an hour at 1 kHz taken whole)."""
+    window's spectrum when ``n <= segment``; otherwise ``m = ceil(n / segment)`` consecutive segments of
+    one length, the largest with prime factors 2, 3, 5, 7 only that fits (the few samples left at the
+    window's end are not used), each with its own mean and spectrum, their powers averaged (Welch's
+    estimate with rectangular, non-overlapping segments). Memory stays at one segment's FFT: a
+    whole hour at 1 kHz took 500 MB when its length had a large prime factor."""
     if n <= segment:
         return hf_rms(read(0, n), T, cutoff)
     m = -(-n // segment)
-    edges = [(i * n) // m for i in range(m + 1)]
+    length = _smooth_floor(n // m)
     total = 0.0
-    for a, b in zip(edges, edges[1:]):
-        total += float(hf_power(read(a, b - a), T, cutoff)) * (b - a)
-    return float(np.sqrt(total / n))
+    for i in range(m):
+        total += float(hf_power(read(i * length, length), T, cutoff))
+    return float(np.sqrt(total / m))
 
 
 def nanmax(a, b):
