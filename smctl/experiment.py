@@ -67,9 +67,10 @@ def evaluate_all(spec, metrics):
     if kind == "workspace":
         return evaluate(spec.workspace.assertions, metrics, kind)
     results = evaluate(spec.assertions, metrics, kind)
-    if "axes" in metrics:
+    if spec.controller is None:  # axes given one by one (an arm): each its own assertions, on its metrics
+        per_axis = metrics.get("axes") or [metrics]
         for i, ax in enumerate(spec.axes):
-            for a in evaluate(ax.assertions, {**metrics["axes"][i], "bus_load_percent": metrics.get("bus_load_percent")},
+            for a in evaluate(ax.assertions, {**per_axis[i], "bus_load_percent": metrics.get("bus_load_percent")},
                               kind):
                 a["name"] = f"axis{i}.{a['name']}"
                 results.append(a)

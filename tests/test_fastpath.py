@@ -84,3 +84,30 @@ def test_fast_path_is_chosen_only_for_one_joint():
             ctl.firmware = backend("python")
             ctl.plant = make_plant(spec)
         assert (fastpath.select(ctl) is not None) is expect, name
+
+
+ONE_LINK_ARM = {
+    "name": "arm1", "duration": 0.5,
+    "plant": {"kind": "arm", "links": [{"length": 0.4, "mass": 1.0}], "rotor_inertia": [0.01],
+              "torque_constant": [1.0], "initial_position": [0.0]},
+    "axes": [{"controller": {"law": "eq42", "T": 0.001, "C": 15, "d": 100, "base": "previous", "derivative": "zoh"},
+              "reference": {"kind": "step", "position": 0.01, "time": 0.0},
+              "assertions": {"late_error_max": 1.0e-9}}],
+}
+
+
+def test_a_plant_that_replaces_its_lists_runs_in_the_general_loop(tmp_path):
+    """A one-link arm replaces q, qd, cur every tick: the fast path (which holds them) must not run it;
+    and a one-axis arm's own assertions are evaluated (this one is too tight: the run fails it)."""
+    import json
+
+    from smctl.experiment import execute
+
+    spec, text, res = prepare_data(ONE_LINK_ARM, "arm1.yaml")
+    summary = execute(spec, text, res, tmp_path, writer="inline")
+    pos = [m[1] for m in _messages(tmp_path / "run.mcap")["/axis0/plant"]]
+    positions = {json.loads(p)["position"] for p in pos}
+    assert len(positions) > 100  # the plant moved (the fast path on stale lists logged 0.0 throughout)
+    assert summary["metrics"]["late_error_max"] < 1e-3
+    names = {a["name"]: a["ok"] for a in summary["assertions"]}
+    assert names == {"axis0.late_error_max": False}

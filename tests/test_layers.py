@@ -12,7 +12,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 #: stage of each package (lower first); a module may import its own stage and the ones below
 LAYERS = [
-    ("firmware_model", "smctl.errors", "smctl"),
+    ("firmware_model", "smctl.errors", "smctl._signals", "smctl"),
     ("smctl.spec", "smctl.plants", "smctl.bus.bits", "smctl.shadow", "smctl.metrics", "smctl.runlog.contract",
      "smctl.runlog.schemas"),
     ("smctl.resolve", "smctl.bus", "smctl.runlog"),
@@ -35,11 +35,15 @@ def _modules():
     return out
 
 
+#: entries that name one module only (the package itself), not everything below it
+EXACT = {"smctl"}
+
+
 def _layer(module):
     best = None
     for i, names in enumerate(LAYERS):
         for name in names:
-            if module == name or module.startswith(name + "."):
+            if module == name or (name not in EXACT and module.startswith(name + ".")):
                 if best is None or len(name) > len(best[1]):
                     best = (i, name)
     assert best is not None, f"{module} belongs to no stage of LAYERS"
@@ -61,6 +65,8 @@ def _imports(path, module, known):
                 parent = parent[:len(parent) - node.level + 1]
                 base = ".".join(parent + ([base] if base else []))
             names = [base] + [f"{base}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in known:
+            names = [node.value]  # a module named in a registry, imported with importlib
         else:
             continue
         for name in names:
@@ -117,9 +123,18 @@ def test_no_import_cycles():
     assert not cycles, "\n".join(" -> ".join(c) for c in cycles)
 
 
+def test_every_module_belongs_to_a_stage():
+    mods, _graph_ = _graph()
+    for m in mods:
+        _layer(m)
+
+
 def test_the_walk_sees_the_imports():
-    """The graph is not vacuous: known edges are found, and an upward import would be caught."""
+    """The graph is not vacuous: known edges are found, registries' module names count, and an upward
+    import would be caught."""
     _mods, graph = _graph()
+    assert "smctl.plants.second_order" in graph["smctl.plants"]  # (importlib, by name)
+    assert "smctl.sim.controllers.workspace" in graph["smctl.sim.controllers"]
     assert "smctl.sim.controllers.joint" in graph["smctl.sim.loop"] or "smctl.sim.controllers" in graph["smctl.sim.loop"]
     assert "smctl.runlog.contract" in graph["smctl.sim.controllers.joint"]
     assert _layer("smctl.cli.run") > _layer("smctl.sim.loop") > _layer("smctl.runlog.logger") > _layer("smctl.metrics.joint")

@@ -25,6 +25,7 @@ class InterfaceOnly:
         self._p = inner
         self.n = inner.n
 
+    stable_lists = property(lambda self: self._p.stable_lists)
     q = property(lambda self: self._p.q)
     qd = property(lambda self: self._p.qd)
     cur = property(lambda self: self._p.cur)

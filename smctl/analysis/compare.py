@@ -40,6 +40,7 @@ from smctl.analysis.run import (
 )
 from smctl.errors import UserError
 from smctl.runlog.contract import AXIS_TOPIC, SHADOW_LSB, is_workspace, unit_of
+from smctl.runlog.contract import axis_topic
 
 __all__ = [
     "ShadowReport",
@@ -163,7 +164,7 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
     if not axes:
         law = r.meta.get("law", "?")
         raise UserError(
-            r.path, "/axis0/fixed",
+            r.path, axis_topic(0, "fixed"),
             f"no /axisN/fixed and /axisN/float topics to compare (law {law!r}, firmware law "
             f"{r.meta.get('firmware_law', '?')!r}; a float-only law logs no /axisN/fixed)",
         )
@@ -172,15 +173,15 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
     firsts = {}
     for a in axes:
         for kind in ("fixed", "float"):
-            topic = f"/axis{a}/{kind}"
+            topic = axis_topic(a, kind)
             firsts[topic] = r.first(topic)
     for a in axes:
-        ffix, fflo = firsts[f"/axis{a}/fixed"], firsts[f"/axis{a}/float"]
+        ffix, fflo = firsts[axis_topic(a, "fixed")], firsts[axis_topic(a, "float")]
         common = [k for k in numeric_fields(ffix) if k != "t" and k in set(numeric_fields(fflo))]
         # the usual three first, in the contract's order, then any other common field
         common = [k for k in want_float if k in common] + [k for k in common if k not in want_float]
-        wanted[f"/axis{a}/fixed"] = (["t"] if ffix and "t" in ffix else []) + common
-        wanted[f"/axis{a}/float"] = common
+        wanted[axis_topic(a, "fixed")] = (["t"] if ffix and "t" in ffix else []) + common
+        wanted[axis_topic(a, "float")] = common
     cols = read_columns(r.log, wanted)
     spec_d = r.spec if isinstance(r.spec, dict) else {}
     ctrl = spec_d.get("controller") or {}
@@ -192,10 +193,10 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
     law = str(r.meta.get("firmware_law") or ctrl.get("law") or r.meta.get("law") or "?")
     signals: List[ShadowSignal] = []
     for a in axes:
-        cf, cl = cols[f"/axis{a}/fixed"], cols[f"/axis{a}/float"]
+        cf, cl = cols[axis_topic(a, "fixed")], cols[axis_topic(a, "float")]
         ia, ib = _match_by_time(cf.lt, cl.lt)
         times = cf.time_s(r.t0_ns)[ia] if len(cf) else np.empty(0)
-        for sig in wanted[f"/axis{a}/float"]:
+        for sig in wanted[axis_topic(a, "float")]:
             d = np.abs(cf.col(sig)[ia] - cl.col(sig)[ib])
             n = len(d)
             lsb_field = SHADOW_LSB.get(sig, f"{sig}_raw")
@@ -214,7 +215,7 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
             bits = None
             if max_lsb is not None:
                 bits = math.log2(max_lsb) if max_lsb >= 1 else 0.0
-            signals.append(ShadowSignal(a, sig, unit_of(f"/axis{a}/fixed", sig, is_workspace(r.meta)), n, mx, rms, at,
+            signals.append(ShadowSignal(a, sig, unit_of(axis_topic(a, "fixed"), sig, is_workspace(r.meta)), n, mx, rms, at,
                                         lsb_field, lsb,
                                         max_lsb, rms_lsb, bits))
     warnings = r.warnings()
@@ -225,7 +226,7 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
     irefs = [s for s in signals if s.signal == "iref"]
     if enforced:
         if not irefs or any(s.samples == 0 for s in irefs):
-            raise UserError(r.path, "/axis0/fixed.iref",
+            raise UserError(r.path, axis_topic(0, "fixed") + ".iref",
                             "no matched fixed/float samples of the current reference to compare")
         if any(s.lsb is None for s in irefs):
             raise UserError(r.path, "metadata smctl.run.lsb", "has no iref_raw: cannot express the difference in LSB")

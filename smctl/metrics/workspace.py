@@ -116,7 +116,7 @@ class _Direction:
             still = []
             for w in self.windows:
                 end = min(w[0], k1)
-                w[1] = max(w[1], float(np.max(fs[:end - k0])))
+                w[1] = nanmax(w[1], float(np.max(fs[:end - k0])))
                 (still.append(w) if w[0] > k1 else self._close(w))
             for k in onsets:
                 end = k0 + int(k) + self.n_settle
@@ -174,7 +174,7 @@ class _Direction:
                 np.ascontiguousarray(col, dtype=np.float64).tofile(fh)
 
     def _close(self, w):
-        self.over = max(self.over, (w[1] - self.fref) / self.fref * 100.0)
+        self.over = nanmax(self.over, (w[1] - self.fref) / self.fref * 100.0)
 
     def result(self, n, t_last):
         T = self.T

@@ -8,7 +8,10 @@ the run loop and the controllers use of it (the plant interface):
 
 * ``n``: the number of joints (actuator commands);
 * ``q``, ``qd``, ``cur``: lists of the joint positions (rad), velocities (rad/s) and the held
-  currents (A); ``advance`` may replace them with new lists, never changes a list it handed out;
+  currents (A). A plant either changes these lists in place, and says so with ``stable_lists =
+  True`` (a loop may then hold on to them: the single-axis fast path needs it), or replaces them
+  with new lists in ``advance`` and never changes a list it handed out (``stable_lists = False``;
+  the work-space shadow in the log writer relies on it);
 * ``advance(t, dt, us)``: integrate from ``t`` to ``t + dt`` (s) with the commands ``us`` held;
 * ``load_current(t)``: the load current of eq. (21) (0 for an arm);
 * ``scheduled_events()``: ``[(time s, text), ...]`` of changes the plant makes by itself (an arm's

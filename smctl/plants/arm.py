@@ -50,6 +50,8 @@ class ArmPlant:
     changing them (the work-space run hands them to its log writer, which encodes them later).
     """
 
+    stable_lists = False  # advance replaces q, qd, cur, force, tip and tip_velocity
+
     def __init__(self, model, torque_constant, q0, qd0=None, integration_step=2.5e-4, walls=(), mass_changes=()):
         self.model = model
         self.n = model.n

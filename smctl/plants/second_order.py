@@ -54,6 +54,7 @@ class SecondOrderPlant:
     """One axis: state ``q = [x1]`` (rad), ``qd = [x2]`` (rad/s), held current ``cur = [u]`` (A)."""
 
     n = 1
+    stable_lists = True  # q, qd, cur change in place: the same lists for the whole run
 
     def __init__(self, gain, load, x1=0.0, x2=0.0, integration_step=1e-4):
         self.gain = gain

@@ -45,12 +45,27 @@ def nominal_force(dspec):
     return 0.0
 
 
+def contact_gains(spec: Spec):
+    """H1 per direction: the nominal gain of the contact force on the acceleration the force law is
+    designed with, k F_ref of eq. (45) at the operating point (``contact_damping`` times the nominal force)."""
+    ws = spec.workspace
+    return tuple(ws.controller.contact_damping * max(nominal_force(d), 1e-9) for d in ws.directions)
+
+
+def impedance_damping(spec: Spec):
+    """K_d per direction: the target damping of an impedance direction, 0 for the others."""
+    return tuple(d.damping if d.mode == "impedance" else 0.0 for d in spec.workspace.directions)
+
+
 def resolve_workspace(spec: Spec, file, runs_on=None) -> Resolved:
     """A work-space spec resolved (UserError naming the field for anything a run could not do)."""
     ws = spec.workspace
     c = ws.controller
     runs_on = runs_on or c.runs_on
     g = grid(spec, file, c.T, "workspace.controller.T")
+    if int(round(ws.force_settle / c.T)) < 1:
+        raise UserError(file, "workspace.force_settle", f"expected at least one control period T = {c.T:g} s "
+                                                        f"(the settling window counts ticks), got {ws.force_settle:g} s")
     if ws.controller.nominal_masses is not None and len(ws.controller.nominal_masses) != 2:
         raise UserError(file, "workspace.controller.nominal_masses", "expected 2 masses")
     for i, dname in enumerate("xy"):
@@ -80,8 +95,7 @@ def resolve_workspace(spec: Spec, file, runs_on=None) -> Resolved:
     kt = spec.plant.torque_constant
     design = WsDesign(
         T=c.T, lengths=tuple(l.length for l in spec.plant.links), C=ws_manifold_slopes(spec), d=c.d, d_force=c.d_force,
-        damping=tuple(dd.damping if dd.mode == "impedance" else 0.0 for dd in ws.directions),
-        h1=tuple(c.contact_damping * max(nominal_force(dspec), 1e-9) for dspec in ws.directions),
+        damping=impedance_damping(spec), h1=contact_gains(spec),
         walls=tuple(dspec.wall for dspec in ws.directions), modes=tuple(MODES[d.mode] for d in ws.directions),
         force_capable=tuple(any(m in ("force", "compliance") for m in [d.mode, *(ch.mode for ch in d.schedule)])
                             for d in ws.directions),

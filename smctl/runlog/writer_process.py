@@ -35,7 +35,6 @@ child (one thread, not a daemonic pool worker), and the in-process ``McapLogger`
 
 from __future__ import annotations
 
-import contextlib
 import marshal
 import multiprocessing
 import multiprocessing.util
@@ -45,6 +44,8 @@ import pickle
 import signal
 import threading
 import weakref
+
+from smctl._signals import sigint_held, sigint_ignored  # noqa: F401  (sigint_ignored: for the run)
 
 from smctl.runlog.logger import McapLogger
 
@@ -66,32 +67,7 @@ def can_fork_writer() -> bool:
             and not multiprocessing.current_process().daemon and threading.active_count() == 1)
 
 
-@contextlib.contextmanager
-def _sigint_held(deliver=True):
-    """Hold Ctrl-C (SIGINT) for the block and deliver it right after, to its own handler (or, with
-    ``deliver=False``, drop it).
-
-    A signal's exception can come after any call; inside a pipe write or a wait for an answer it
-    would leave half a message, or an answer for a later call. In the main thread the handler is
-    swapped for one that only notes the signal; elsewhere no handler runs (Python runs signal
-    handlers in the main thread only), so nothing needs holding.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught = []
-    old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL if old is None else old)  # (None: set outside Python)
-        if caught and deliver:
-            signal.raise_signal(signal.SIGINT)  # now the run's own handler (Ctrl-C: KeyboardInterrupt)
-
-
-def sigint_ignored():
-    """Ctrl-C has no effect in the block (a run finishing its log and metrics: it is complete)."""
-    return _sigint_held(deliver=False)
+_sigint_held = sigint_held  # (the name this module's code uses)
 
 
 WRITERS = ("auto", "process", "inline")

@@ -1,4 +1,5 @@
-"""The single-axis fast path: :func:`smctl.sim.loop.ticks` specialised for one joint on the Python firmware.
+"""The single-axis fast path: :func:`smctl.sim.loop.ticks` specialised for one joint on the Python firmware,
+for a plant that changes its state lists in place (``stable_lists``: the loop holds them).
 
 Fig. 1a runs 500 000 ticks of a 1 MHz law with a host cycle every 1 000 of them, so the loop's own
 overhead is most of a run. This is the general loop with the joint controller's tick
@@ -14,6 +15,7 @@ the same log (every message, byte for byte) and the same metrics as the general 
 
 from __future__ import annotations
 
+from smctl._signals import sigint_held
 from smctl.runlog.contract import IREF_LSB, POS_LSB
 
 #: set False to always use the general loop (tests compare the two)
@@ -25,7 +27,7 @@ def select(ctl):
     from smctl.sim.controllers.joint import JointController
 
     if (ENABLED and type(ctl) is JointController and len(ctl.axes) == 1 and ctl.firmware.name == "python"
-            and not ctl.plant.scheduled_events()):
+            and getattr(ctl.plant, "stable_lists", False) and not ctl.plant.scheduled_events()):
         return ticks
     return None
 
@@ -100,8 +102,9 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
             if k == next_prog:
                 next_prog += 0x4000
                 prog.update(k)
-                if not k & 0xFFFF:  # (CHUNK ticks: the record goes to the metrics)
-                    ctl.flush(T)
+                if k and not k & 0xFFFF:  # (65536 ticks: the record goes to the metrics, as in the general loop)
+                    with sigint_held():
+                        ctl.flush(T)
                 if ctl.diverged():
                     return "failed", k, f"diverged at t = {t:.6f} s (q = {q!r})"
             next_rare = next_log if next_log < next_prog else next_prog

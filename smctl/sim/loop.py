@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass, field
 
 from smctl.runlog import contract as L
-from smctl.runlog.writer_process import sigint_ignored
+from smctl._signals import sigint_held, sigint_ignored
 from smctl.sim import controllers, fastpath
 from smctl.sim.firmware import backend
 from smctl.plants import make_plant
@@ -74,10 +74,15 @@ def run(res, mcap_path, spec_text: str, progress: bool | None = None, writer: st
     wall0 = time.perf_counter()
     fw = backend(firmware)
     io = RunIO(res.spec, mcap_path, writer)
+    parts = []  # the controller, once built (closed however the run ends: its metrics' temporary files)
     try:
-        return _run(res, io, spec_text, progress, wall0, fw)
+        return _run(res, io, spec_text, progress, wall0, fw, parts)
     finally:
-        io.close()
+        try:
+            for ctl in parts:
+                ctl.close()
+        finally:
+            io.close()
 
 
 def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
@@ -95,8 +100,9 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
         us = tick(t_ns, t, k % decim == 0)
         if k & 0x3FFF == 0:
             prog.update(k)
-            if not k & 0xFFFF:  # the record of the last 65536 ticks goes to the metrics (bounded memory)
-                ctl.flush(T)
+            if k and not k & 0xFFFF:  # the record of the last 65536 ticks goes to the metrics (bounded memory)
+                with sigint_held():  # (a Ctrl-C in the middle would feed a chunk twice, or lose it)
+                    ctl.flush(T)
             if ctl.diverged():
                 return "failed", k, f"diverged at t = {t:.6f} s (q = {plant.q!r})"
         plant.advance(t, T, us)
@@ -104,11 +110,12 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
     return "ok", n, ""
 
 
-def _run(res, io, spec_text, progress, wall0, fw) -> RunResult:
+def _run(res, io, spec_text, progress, wall0, fw, parts) -> RunResult:
     spec = res.spec
     log, bus, event = io.log, io.bus, io.event
     plant = make_plant(spec)
     ctl = controllers.build(res, io, plant, fw)
+    parts.append(ctl)
     host = ctl.host
     bus.attach("drive", ctl.on_frame)
     bus.attach("host", host.on_frame)
@@ -143,7 +150,7 @@ def _run(res, io, spec_text, progress, wall0, fw) -> RunResult:
         bus.shutdown()
 
     with sigint_ignored():  # the run is complete: a Ctrl-C now would only lose its end
-        ctl.flush(T, final=True)
+        ctl.flush(T)
         m, tail = ctl.metrics()
         span = max(1, stop_k * T_ns)
         m["frames"] = io.frames

@@ -34,6 +34,7 @@ from typing import Optional
 from smctl.errors import UserError
 from smctl.metrics.lyapunov import lyapunov_metrics
 from smctl.sweep.plots import OVERLAY_JOBS
+from smctl.runlog.contract import axis_topic
 
 TRACE_MAX = 4000  # samples per point returned for the overlay plots
 
@@ -71,7 +72,7 @@ def _read_plant(run_dir):
     from smctl.runlog.mcap.reader import open_run
 
     t, pos, vel, ref, sig = [], [], [], [], []
-    for _topic, _ns, m in open_run(run_dir).messages(["/axis0/plant"]):
+    for _topic, _ns, m in open_run(run_dir).messages([axis_topic(0, "plant")]):
         t.append(m["t"])
         pos.append(m["position"])
         vel.append(m["velocity"])

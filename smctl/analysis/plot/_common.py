@@ -9,6 +9,7 @@ import numpy as np
 
 from smctl.analysis.run import Run, read_columns
 from smctl.errors import UserError
+from smctl.runlog.contract import axis_topic
 
 
 FIXED = dict(color="tab:blue", lw=1.6, label="fixed-point firmware")
@@ -40,13 +41,13 @@ def read_axes(r: Run, axes, plant_fields, law_fields):
     topics = r.log.topics()
     wanted: Dict[str, list] = {}
     for j in axes:
-        wanted[f"/axis{j}/plant"] = list(plant_fields)
+        wanted[axis_topic(j, "plant")] = list(plant_fields)
         for kind in ("fixed", "float"):
-            if f"/axis{j}/{kind}" in topics:
-                wanted[f"/axis{j}/{kind}"] = list(law_fields)
+            if axis_topic(j, kind) in topics:
+                wanted[axis_topic(j, kind)] = list(law_fields)
     cols = read_columns(r.log, wanted)
-    if all(len(cols[f"/axis{j}/plant"]) == 0 for j in axes):
-        raise UserError(r.path, "/axis0/plant", "has no messages: nothing to plot")
+    if all(len(cols[axis_topic(j, "plant")]) == 0 for j in axes):
+        raise UserError(r.path, axis_topic(0, "plant"), "has no messages: nothing to plot")
     return cols
 
 

@@ -7,6 +7,7 @@ import numpy as np
 from smctl.analysis.plot._common import FIXED, FLOAT, drives, pyplot
 from smctl.analysis.run import Run, read_columns
 from smctl.errors import UserError
+from smctl.runlog.contract import axis_topic
 
 
 def _sigma_zoom(ax, law_cols) -> None:
@@ -45,7 +46,7 @@ def _sigma_zoom(ax, law_cols) -> None:
 
 def figure(r: Run):
     topics = r.log.topics()
-    plant, fixed, flt = "/axis0/plant", "/axis0/fixed", "/axis0/float"
+    plant, fixed, flt = axis_topic(0, "plant"), axis_topic(0, "fixed"), axis_topic(0, "float")
     if plant not in topics:
         raise UserError(r.path, plant, "not in the log: nothing to plot (use --signals /topic.field)")
     wanted = {plant: ["t", "position", "velocity", "reference", "current"]}

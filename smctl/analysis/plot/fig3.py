@@ -23,6 +23,7 @@ from smctl.analysis.plot._common import (
 )
 from smctl.analysis.run import Run
 from smctl.errors import UserError
+from smctl.runlog.contract import AXIS_TOPIC, axis_topic
 
 
 _URAD = 1e6  # rad -> µrad
@@ -33,11 +34,9 @@ def _axis_indices(r: Run, kind: str = "plant") -> List[int]:
     """Sorted N of the ``/axisN/<kind>`` topics in the log."""
     out = []
     for t in r.log.topics():
-        if t.startswith("/axis") and t.endswith("/" + kind):
-            try:
-                out.append(int(t[len("/axis"):-len(kind) - 1]))
-            except ValueError:
-                continue
+        m = AXIS_TOPIC.match(t)
+        if m and m.group(2) == kind:
+            out.append(int(m.group(1)))
     return sorted(out)
 
 
@@ -89,7 +88,7 @@ def _break_at_jumps(x: np.ndarray, y: np.ndarray, jumps: np.ndarray):
 def figure(r: Run):
     joints = _axis_indices(r, "plant")
     if not joints:
-        raise UserError(r.path, "/axis0/plant", "not in the log: nothing to plot (use --signals /topic.field)")
+        raise UserError(r.path, axis_topic(0, "plant"), "not in the log: nothing to plot (use --signals /topic.field)")
     cols = read_axes(r, joints, ["t", "position", "velocity", "reference"], ["t", "error", "sigma", "iref"])
     axes_spec = r.spec.get("axes") if isinstance(r.spec.get("axes"), list) else []
     refs = [(axes_spec[j].get("reference") if j < len(axes_spec) and isinstance(axes_spec[j], dict) else None)
@@ -114,8 +113,8 @@ def figure(r: Run):
                           left=0.045, right=0.985, top=0.915, bottom=0.045)
     first = None
     for k, j in enumerate(joints):
-        cp = cols[f"/axis{j}/plant"]
-        cf, cl = cols.get(f"/axis{j}/fixed"), cols.get(f"/axis{j}/float")
+        cp = cols[axis_topic(j, "plant")]
+        cf, cl = cols.get(axis_topic(j, "fixed")), cols.get(axis_topic(j, "float"))
         law_cols = [(c, st, kind) for c, st, kind in ((cf, FIXED, "fixed"), (cl, FLOAT, "float"))
                     if c is not None and len(c)]
         both = len(law_cols) == 2
@@ -183,7 +182,7 @@ def figure(r: Run):
 
     # phase plane of the focus joint (Fig. 3b)
     j = joints[focus]
-    cp = cols[f"/axis{j}/plant"]
+    cp = cols[axis_topic(j, "plant")]
     t = cp.col("t")
     refc = cp.col("reference")
     e = refc - cp.col("position")
@@ -198,7 +197,7 @@ def figure(r: Run):
     jumps = np.nonzero(np.abs(np.diff(refc)) > 1e-9)[0] + 1 if stepping and len(refc) > 1 else np.empty(0, int)
     C = ctrls[focus].get("C")
     C = float(C) if isinstance(C, (int, float)) and C > 0 else None
-    law = [(cols.get(f"/axis{j}/{kind}"), st) for kind, st in (("fixed", FIXED), ("float", FLOAT))]
+    law = [(cols.get(axis_topic(j, kind)), st) for kind, st in (("fixed", FIXED), ("float", FLOAT))]
     law = [(c, st) for c, st in law if c is not None and len(c)]
 
     def manifold(ax, fe):

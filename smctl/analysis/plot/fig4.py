@@ -22,6 +22,7 @@ from smctl.analysis.plot._common import (
 )
 from smctl.analysis.run import Run
 from smctl.errors import UserError
+from smctl.runlog.contract import axis_topic
 
 
 _DIR = ("x", "y")
@@ -100,13 +101,13 @@ def figure(r: Run):
     ws = spec.get("workspace") if isinstance(spec.get("workspace"), dict) else {}
     dirs = ws.get("directions") if isinstance(ws.get("directions"), list) else []
     plant = spec.get("plant") if isinstance(spec.get("plant"), dict) else {}
-    idx = [i for i in (0, 1) if f"/axis{i}/plant" in topics]
+    idx = [i for i in (0, 1) if axis_topic(i, "plant") in topics]
     if not idx:
-        raise UserError(r.path, "/axis0/plant", "not in the log: nothing to plot (use --signals /topic.field)")
+        raise UserError(r.path, axis_topic(0, "plant"), "not in the log: nothing to plot (use --signals /topic.field)")
     cols = read_axes(r, idx, ["t", "position", "reference", "force"], ["t", "iref", "sigma", "branch"])
     events = _ws_events(plant)
-    t_end = max((float(np.nanmax(cols[f"/axis{i}/plant"].col("t"))) for i in idx
-                 if len(cols[f"/axis{i}/plant"])), default=0.0)
+    t_end = max((float(np.nanmax(cols[axis_topic(i, "plant")].col("t"))) for i in idx
+                 if len(cols[axis_topic(i, "plant")])), default=0.0)
     events = [(te, text) for te, text in events if te <= t_end]
     stagger = any(b[0] - a[0] < 0.15 * t_end for a, b in zip(events, events[1:]))  # see _mark_events
     ctrl = ws.get("controller") if isinstance(ws.get("controller"), dict) else {}
@@ -121,8 +122,8 @@ def figure(r: Run):
         d = dirs[i] if i < len(dirs) and isinstance(dirs[i], dict) else {}
         mode = d.get("mode", "?")
         ax_x, ax_f, ax_u, ax_s = axs[:, col]
-        cp = cols[f"/axis{i}/plant"]
-        cf, cl = cols.get(f"/axis{i}/fixed"), cols.get(f"/axis{i}/float")
+        cp = cols[axis_topic(i, "plant")]
+        cf, cl = cols.get(axis_topic(i, "fixed")), cols.get(axis_topic(i, "float"))
         t = cp.col("t")
         # the branch of the law that drives the plant (the firmware unless --controller float)
         srcs = [(c, kind) for c, kind in ((cf, "fixed"), (cl, "float")) if c is not None and len(c)]

@@ -35,6 +35,7 @@ class Controller(Protocol):
     kind: str  # the controller kind's name (smctl.spec.experiment.controller_kind)
     n_axes: int  # axis topics /axis0 .. /axis<n-1>
     host: Host
+    plant: object  # the plant it was built with (smctl.plants)
 
     def on_frame(self, can_id: int, data: bytes, t_ns: int) -> None:
         """A frame the firmware side of the bus received (every node of the kind sees it)."""
@@ -59,12 +60,16 @@ class Controller(Protocol):
     def ticks_done(self) -> int:
         """Ticks recorded so far (where an interrupted run stopped)."""
 
-    def flush(self, T: float, final: bool = False) -> None:
-        """Hand the record of the ticks since the last flush to the metrics (the loop calls it every
-        65536 ticks, and with ``final`` at the end: memory stays bounded however long the run)."""
+    def flush(self, T: float) -> None:
+        """Hand the record of the ticks since the last flush to the metrics, cut to the ticks complete in
+        every column (the loop calls it every 65536 ticks with Ctrl-C held, and at the end: memory stays
+        bounded however long the run)."""
 
     def metrics(self) -> tuple:
         """``(first, last)`` dicts of the kind's metrics: before and after the run's common ones."""
+
+    def close(self) -> None:
+        """Release what the metrics hold (temporary files); the loop calls it however the run ends."""
 
     def node_counters(self) -> dict:
         """``drive_rx_bad``, ``drive_status`` of the firmware nodes."""

@@ -182,10 +182,10 @@ class JointController:
         a = self.axes[0]
         return a.k0 + len(a.rec["x1"])
 
-    def flush(self, T, final=False):
-        """Hand each axis' record of the last ticks to its metrics and empty it (``final``: at the
-        end, cut to the ticks complete in every column). The fast path leaves "t" (k T, the same
-        floats) and "u" (the law output that drove the plant) to here."""
+    def flush(self, T):
+        """Hand each axis' record of the last ticks to its metrics and empty it, cut to the ticks complete
+        in every column. The fast path leaves "t" (k T, the same floats) and "u" (the law output that
+        drove the plant) to here."""
         for a in self.axes:
             rec = a.rec
             # the columns filled every tick; a Ctrl-C between two of their appends (a signal's exception
@@ -217,6 +217,10 @@ class JointController:
             per_axis.append(a.metrics.result() if a.metrics.n else {})
             a.metrics.close()
         return dict(per_axis[0]), ({"axes": per_axis} if len(self.axes) > 1 else {})
+
+    def close(self):
+        for a in self.axes:
+            a.metrics.close()
 
     def node_counters(self):
         return {"drive_rx_bad": sum(a.drive.rx_bad for a in self.axes),

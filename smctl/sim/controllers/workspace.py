@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from smctl.metrics.workspace import REC_KEYS, WsMetrics
-from smctl.resolve.workspace import nominal_force, nominal_mass_matrix, ws_manifold_slopes
+from smctl.resolve.workspace import contact_gains, impedance_damping, nominal_mass_matrix, ws_manifold_slopes
 from smctl.runlog import contract as L
 from smctl.runlog import schemas
 from smctl.runlog.contract import (F_LSB, IREF_LSB, MODE_NAMES, MODES, WS_FIXED_KEYS, WS_FLOAT_KEYS, WS_IN_LSB,
@@ -118,12 +118,11 @@ class WorkspaceController:
         if any(d.schedule for d in ws.directions):
             host.schedules = [sorted(d.schedule, key=lambda ch: ch.time) for d in ws.directions]
         l1, l2 = (link.length for link in spec.plant.links)
+        # the float law designed with the nominal quantities the firmware's registers come from
         law_args = (
-            wc.T, l1, l2, ws_manifold_slopes(spec), wc.d, wc.d_force,
-            [wc.contact_damping * max(nominal_force(d), 1e-9) for d in ws.directions],
+            wc.T, l1, l2, ws_manifold_slopes(spec), wc.d, wc.d_force, list(contact_gains(spec)),
             forces, [d.wall for d in ws.directions], [d.mode for d in ws.directions], nominal_mass_matrix(spec),
-            spec.plant.torque_constant, spec.actuator.current_limit, wc.base,
-            [d.damping if d.mode == "impedance" else 0.0 for d in ws.directions])
+            spec.plant.torque_constant, spec.actuator.current_limit, wc.base, list(impedance_damping(spec)))
 
         def on_frame(can_id, data, t_ns):
             hal.now_ns = t_ns
@@ -183,7 +182,7 @@ class WorkspaceController:
     def ticks_done(self):
         return self.acc.n + len(self.rows)
 
-    def flush(self, T, final=False):
+    def flush(self, T):
         """Hand the record since the last flush (the rows, and the float currents from the shadow, which
         may run in the log writer) to the metrics, cut to the ticks both have (a Ctrl-C can come between
         the shadow's tick and the row)."""
@@ -203,6 +202,9 @@ class WorkspaceController:
             return (self.acc.result() if self.acc.n else {}), {}
         finally:
             self.acc.close()
+
+    def close(self):
+        self.acc.close()
 
     def node_counters(self):
         return {"drive_rx_bad": self.node.rx_bad, "drive_status": [self.node.status]}
