@@ -4,13 +4,14 @@ The DBC is the contract users' CAN tools read; this generator keeps its comments
 one place. tests/test_protocol.py checks the shipped file against the firmware's struct packing.
 """
 
-import math
 import pathlib
 
 from firmware_model import protocol as P
 
-POS = repr(2 * math.pi / 2**24)
-CUR = repr(2.0**-10)
+from smctl.runlog.contract import CAN_CURRENT_LSB, F_LSB, POS_LSB, WS_LSB
+
+POS = repr(POS_LSB)  # the scales of the contract (the firmware's formats), as the DBC's factors
+CUR = repr(CAN_CURRENT_LSB)
 
 
 def messages():
@@ -55,7 +56,7 @@ def messages():
         ]
     node = P.FIRST_NODE_ID
     b = node << 5
-    wpos, wf = repr(2.0**-24), repr(2.0**-10)
+    wpos, wf = repr(WS_LSB), repr(F_LSB)
     out += [
         (b | P.CMD_WS_SETPOINT, "Axis0_WsSetpoint", 8, "HOST", [
             ("X", 0, 32, True, wpos, "m", "tip position reference x, latched at the next SYNC"),

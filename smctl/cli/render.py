@@ -21,24 +21,31 @@ def fmt(v, unit="", digits=4):
     return f"{v}{(' ' + unit) if unit else ''}"
 
 
+def val(m, name, digits=4):
+    """A metric's value from a metrics dict, with its unit from the registry (smctl.metrics)."""
+    from smctl import metrics
+
+    return fmt(m.get(name), metrics.unit(name), digits)
+
+
 def summary_rows(summary, spec):
     """Rows (metric, value, note) of the summary table of `smctl run`."""
     m = summary["metrics"]
     if spec.workspace is not None:
         return ws_summary_rows(m, spec)
     rows = [
-        ("late max error", fmt(m.get("late_error_max"), "rad"), f"|x1ref - x1| for t >= {spec.metrics.late_start} s"),
-        ("steady-state error", fmt(m.get("steady_state_error"), "rad"), "|mean error| in the same window"),
-        ("reached manifold", fmt(m.get("reached")), f"|sigma| <= {spec.metrics.reach_band} rad/s"),
-        ("reaching time", fmt(m.get("reaching_time"), "s"), ""),
-        ("sigma RMS after reaching", fmt(m.get("sigma_rms_after_reaching"), "rad/s"), ""),
-        ("overshoot", fmt(m.get("overshoot"), "%"), ""),
-        ("control total variation", fmt(m.get("control_tv_per_s"), "A/s"), "sum |du| per second"),
-        ("control HF RMS", fmt(m.get("control_hf_rms"), "A"), f"above {spec.metrics.hf_cutoff} Hz"),
-        ("fixed vs float max |d iref|", fmt(m.get("fixed_float_max_diff"), "A"),
-         f"{fmt(m.get('fixed_float_max_lsb'), 'LSB')} at t = {fmt(m.get('fixed_float_max_at'), 's')}"),
-        ("CAN frames", fmt(m.get("frames")), f"{fmt(m.get('frames_during_run'))} during the experiment"),
-        ("bus load", fmt(m.get("bus_load_percent"), "%", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"),
+        ("late max error", val(m, "late_error_max"), f"|x1ref - x1| for t >= {spec.metrics.late_start} s"),
+        ("steady-state error", val(m, "steady_state_error"), "|mean error| in the same window"),
+        ("reached manifold", val(m, "reached"), f"|sigma| <= {spec.metrics.reach_band} rad/s"),
+        ("reaching time", val(m, "reaching_time"), ""),
+        ("sigma RMS after reaching", val(m, "sigma_rms_after_reaching"), ""),
+        ("overshoot", val(m, "overshoot"), ""),
+        ("control total variation", val(m, "control_tv_per_s"), "sum |du| per second"),
+        ("control HF RMS", val(m, "control_hf_rms"), f"above {spec.metrics.hf_cutoff} Hz"),
+        ("fixed vs float max |d iref|", val(m, "fixed_float_max_diff"),
+         f"{val(m, 'fixed_float_max_lsb')} at t = {val(m, 'fixed_float_max_at')}"),
+        ("CAN frames", val(m, "frames"), f"{val(m, 'frames_during_run')} during the experiment"),
+        ("bus load", val(m, "bus_load_percent", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"),
     ]
     return rows
 
@@ -47,26 +54,26 @@ def ws_summary_rows(m, spec):
     """The summary rows of a work-space run (x | y in each row)."""
     rows = []
     dirs = m.get("directions") or [{}, {}]
-    def both(key, unit="", digits=4):
-        return " | ".join(fmt(d.get(key), unit, digits) for d in dirs)
+    def both(key):
+        return " | ".join(val(d, key) for d in dirs)
     rows.append(("contacts (x | y)", both("contacts"), ""))
-    rows.append(("force max", both("force_max", "N"), "contact force pushing out of the wall"))
-    rows.append(("force overshoot", both("force_overshoot", "%"), f"within {spec.workspace.force_settle} s of each contact"))
-    rows.append(("force error settled", both("force_error_settled", "N"), "|F - F_ref| on the settled force branch"))
-    rows.append(("mass change force dev", both("mass_change_force_dev", "N"), "0.5 s after each mass change"))
-    rows.append(("wall step force dev", both("wall_step_force_dev", "N"), "0.5 s after the other direction's wall steps"))
-    rows.append(("position overshoot", both("position_overshoot", "m"), "tip ahead of its reference while tracking"))
+    rows.append(("force max", both("force_max"), "contact force pushing out of the wall"))
+    rows.append(("force overshoot", both("force_overshoot"), f"within {spec.workspace.force_settle} s of each contact"))
+    rows.append(("force error settled", both("force_error_settled"), "|F - F_ref| on the settled force branch"))
+    rows.append(("mass change force dev", both("mass_change_force_dev"), "0.5 s after each mass change"))
+    rows.append(("wall step force dev", both("wall_step_force_dev"), "0.5 s after the other direction's wall steps"))
+    rows.append(("position overshoot", both("position_overshoot"), "tip ahead of its reference while tracking"))
     rows.append(("branch switches", both("branch_switches"), "tracking <-> force"))
     rows.append(("branch transitions", both("branch_episodes"), "switches < 50 ms apart counted once"))
-    rows.append(("current TV, force settled", both("control_tv_settled", "A/s"), "chattering in force control"))
+    rows.append(("current TV, force settled", both("control_tv_settled"), "chattering in force control"))
     if any("impedance_residual" in d for d in dirs):
-        rows.append(("impedance force", both("impedance_force", "N"), "world force at rest"))
-        rows.append(("impedance displacement", both("impedance_displacement", "m"), "x - x_ref at rest"))
-        rows.append(("impedance residual", both("impedance_residual", "N"), "|F - D (x - x_ref)|"))
-    rows.append(("joint current TV", both("control_tv_per_s", "A/s"), "joint 1 | joint 2"))
-    rows.append(("fixed vs float max |d iref|", both("fixed_float_max_diff", "A"), both("fixed_float_max_lsb", "LSB")))
-    rows.append(("CAN frames", fmt(m.get("frames")), f"{fmt(m.get('frames_during_run'))} during the experiment"))
-    rows.append(("bus load", fmt(m.get("bus_load_percent"), "%", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"))
+        rows.append(("impedance force", both("impedance_force"), "world force at rest"))
+        rows.append(("impedance displacement", both("impedance_displacement"), "x - x_ref at rest"))
+        rows.append(("impedance residual", both("impedance_residual"), "|F - D (x - x_ref)|"))
+    rows.append(("joint current TV", both("control_tv_per_s"), "joint 1 | joint 2"))
+    rows.append(("fixed vs float max |d iref|", both("fixed_float_max_diff"), both("fixed_float_max_lsb")))
+    rows.append(("CAN frames", val(m, "frames"), f"{val(m, 'frames_during_run')} during the experiment"))
+    rows.append(("bus load", val(m, "bus_load_percent", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"))
     return rows
 
 
