@@ -37,3 +37,4 @@ assertions:
   sigma_rms_after_reaching_min: 0.01   # rad/s: ... sigma keeps a ripple (chattering)
   control_hf_rms_min: 5.0        # A: busy control above 50 Hz
   control_tv_per_s_min: 5000.0   # A/s
+  settled: false                 # the chattering is the point of this figure: the error does not shrink

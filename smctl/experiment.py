@@ -57,23 +57,37 @@ def execute(spec, text, res, run_dir, plot=False, progress=None, writer="auto"):
     return summary
 
 
+def _must_settle(assertions, metrics, name):
+    """The implicit assertion of a run whose spec says nothing of ``settled``: a loop that did not settle
+    fails (:mod:`smctl.metrics.joint`'s definition)."""
+    if assertions.settled is not None or metrics.get("settled") is not False:
+        return []
+    return [{"name": name, "metric": "settled", "limit": True, "value": False, "ok": False,
+             "detail": metrics.get("settle_problem") or "the loop did not settle"}]
+
+
 def evaluate_all(spec, metrics):
     """The spec's assertions (:func:`smctl.metrics.evaluate`): for joints, the top level on axis 0's
     metrics (and the bus), axes[i].assertions on axis i; for a work-space run, workspace.assertions on
-    the work-space metrics."""
+    the work-space metrics. Unless the spec asserts ``settled`` itself, every axis must settle."""
     from smctl.spec.experiment import controller_kind
 
     kind = controller_kind(spec)
     if kind == "workspace":
-        return evaluate(spec.workspace.assertions, metrics, kind)
+        a = spec.workspace.assertions
+        return evaluate(a, metrics, kind) + _must_settle(a, metrics, "settled")
     results = evaluate(spec.assertions, metrics, kind)
+    per_axis = metrics.get("axes") or [metrics]
     if spec.controller is None:  # axes given one by one (an arm): each its own assertions, on its metrics
-        per_axis = metrics.get("axes") or [metrics]
         for i, ax in enumerate(spec.axes):
             for a in evaluate(ax.assertions, {**per_axis[i], "bus_load_percent": metrics.get("bus_load_percent")},
                               kind):
                 a["name"] = f"axis{i}.{a['name']}"
                 results.append(a)
+            if spec.assertions.settled is None:
+                results += _must_settle(ax.assertions, per_axis[i], f"axis{i}.settled")
+    else:
+        results += _must_settle(spec.assertions, metrics, "settled")
     return results
 
 

@@ -50,7 +50,14 @@ def _joint_reference(spec, ax, t, x1, xr, sigma, u, fx, fl):
     j = int(np.argmax(d))
     step = ax.reference.position
     after = t >= ax.reference.time
+    ae = np.abs(e[late])
+    mid = 0.5 * (m.late_start + spec.duration)
+    share = float(np.mean(np.abs(u[late]) >= spec.actuator.current_limit))
+    ratio = float(np.max(ae)) / abs(step)
+    env = float(np.max(ae[t[late] >= mid])) / float(np.max(ae[t[late] < mid]))
+    settled = not (share > m.settle_saturation or (ratio > m.settle_error and env > 0.5))
     return {"ticks": len(t), "late_error_max": float(np.max(np.abs(e[late]))),
+            "settled": settled, "late_saturated_share": share, "late_error_ratio": ratio, "late_envelope_ratio": env,
             "steady_state_error": float(abs(np.mean(e[late]))), "reached": True, "reaching_time": float(t[k]),
             "sigma_rms_after_reaching": float(np.sqrt(np.mean(sigma[k:] ** 2))),
             "overshoot": float(100 * max(0.0, float(np.max((x1[after] - xr[after]) * np.sign(step)))) / abs(step)),
@@ -78,7 +85,9 @@ def test_joint_metrics_in_chunks_equal_the_whole_record():
         cuts = _cuts(n, random.Random(seed))
         for a, b in zip(cuts, cuts[1:]):
             acc.feed(t[a:b], x1[a:b], xr[a:b], sigma[a:b], u[a:b], fx[a:b], u[a:b])
-        _close(acc.result(), want)
+        got = acc.result()
+        assert got.pop("settle_problem") is None
+        _close(got, want)
         acc.close()
 
 

@@ -88,7 +88,9 @@ def print_summary(console, summary, spec, run_dir):
     console.print(table)
     for a in summary["assertions"]:
         mark = "ok  " if a["ok"] else "FAIL"
-        console.print(f"  {mark} {a['name']}: {fmt(a['value'])} (limit {fmt(a['limit'])})")
+        detail = f": {a['detail']}" if a.get("detail") else ""
+        console.print(f"  {mark} {a['name']}: {fmt(a['value'])} (limit {fmt(a['limit'])}){detail}", markup=False,
+                      highlight=False, soft_wrap=True)
     console.print(f"run directory: {run_dir}")
 
 

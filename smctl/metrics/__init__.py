@@ -33,6 +33,11 @@ JOINT = (
     Metric("fixed_float_max_diff", "A", "max |iref_fixed - iref_float|"),
     Metric("fixed_float_max_lsb", "LSB", "the same in iref LSB"),
     Metric("fixed_float_max_at", "s", "where it occurs"),
+    Metric("settled", "", "the loop settled (no sustained saturation, a late error that shrinks)"),
+    Metric("settle_problem", "", "why it did not settle (text), or none"),
+    Metric("late_saturated_share", "", "share of late ticks with the control at the current limit (laws 42, 17)"),
+    Metric("late_error_ratio", "", "late_error_max over the reference's size (step, amplitude)"),
+    Metric("late_envelope_ratio", "", "largest |e| in the late window's second half over its first half"),
 )
 
 WORKSPACE = (
@@ -49,10 +54,14 @@ WORKSPACE = (
     Metric("fixed_float_max_diff", "A", "max |iref_fixed - iref_float| (worst joint)"),
     Metric("fixed_float_max_lsb", "LSB", "the same in iref LSB"),
     Metric("impedance_residual", "N", "|F - D (x - x_ref)| at rest, impedance directions"),
+    Metric("settled", "", "no joint current at the current limit on more than 20 % of the late ticks"),
+    Metric("settle_problem", "", "why it did not settle (text), or none"),
+    Metric("late_saturated_share", "", "the larger joint's share of late ticks at the current limit"),
 )
 
 #: per work-space direction (``metrics["directions"][i]``), besides the scalars above
-WORKSPACE_DIRECTION = WORKSPACE[1:-1] + (
+WORKSPACE_DIRECTION = WORKSPACE[1:-4] + (
+    Metric("late_saturated_share", "", "share of late ticks with this joint's current at the limit"),
     Metric("contacts", "", "contact onsets"),
     Metric("force_max", "N", "largest contact force pushing out of the wall"),
     Metric("fixed_float_max_at", "s", "where the joint's largest |fixed - float| occurs"),
@@ -95,6 +104,7 @@ ASSERTIONS = {
         "control_hf_rms_min": ("control_hf_rms", "min"),
         "fixed_float_max_lsb": ("fixed_float_max_lsb", "max"),
         "bus_load_max": ("bus_load_percent", "max"),
+        "settled": ("settled", "equals"),
     },
     "workspace": {
         "force_overshoot_max": ("force_overshoot", "max"),
@@ -109,6 +119,7 @@ ASSERTIONS = {
         "fixed_float_max_lsb": ("fixed_float_max_lsb", "max"),
         "bus_load_max": ("bus_load_percent", "max"),
         "impedance_residual_max": ("impedance_residual", "max"),
+        "settled": ("settled", "equals"),
     },
 }
 

@@ -19,6 +19,14 @@ u is the applied current):
   more than 2**19 samples (8.7 min at 1 kHz) is taken in segments of at most that many, their
   powers averaged (:func:`hf_rms_segments`: Welch's estimate, rectangular segments).
 * ``fixed_float_max_diff``: max |iref_fixed - iref_float| over the run (A, and in iref LSB).
+* ``settled``: whether the loop settled: not so if the control sits at the current limit on more than
+  metrics.settle_saturation (20 %) of the late ticks (``late_saturated_share``; laws 42 and 17 only:
+  the sign law's output is ±F by design), or if the late error stays above metrics.settle_error
+  (5 %) of the reference's size (the step, the amplitude; ``late_error_ratio``) while its envelope
+  does not shrink: the largest |e| over the second half of the late window is more than half the
+  first half's (``late_envelope_ratio``).
+  ``settle_problem`` says which; a run that does not settle fails unless its spec asserts
+  ``settled: false`` (Fig. 1b's chattering).
 
 :class:`JointMetrics` takes the record in chunks (tick order) and keeps only running sums, extremes
 and the first indices; the control ``u`` goes to an anonymous temporary file (8 bytes a tick) for
@@ -119,6 +127,15 @@ class JointMetrics:
     def __init__(self, spec, axis, iref_lsb):
         m = spec.metrics
         self.late_start = m.late_start
+        self.late_mid = 0.5 * (m.late_start + spec.duration)  # halves of the late window (envelope)
+        c = axis.controller
+        self.limit = spec.actuator.current_limit if c.law in ("eq42", "eq17") else None
+        self.scale = _reference_scale(axis.reference)
+        self.late_sat = 0
+        self.settle_saturation = m.settle_saturation
+        self.settle_error = m.settle_error
+        self.late_max_1 = 0.0  # max |e| in the first and second half of the late window
+        self.late_max_2 = 0.0
         self.band = m.reach_band
         self.cutoff = m.hf_cutoff
         self.T = axis.controller.T
@@ -153,6 +170,14 @@ class JointMetrics:
             self.late_max = nanmax(self.late_max, float(np.max(np.abs(el))))
             self.late_sum += float(np.sum(el))
             self.late_n += int(np.count_nonzero(late))
+            second = t[late] >= self.late_mid
+            ae = np.abs(el)
+            if (~second).any():
+                self.late_max_1 = nanmax(self.late_max_1, float(np.max(ae[~second])))
+            if second.any():
+                self.late_max_2 = nanmax(self.late_max_2, float(np.max(ae[second])))
+            if self.limit is not None:
+                self.late_sat += int(np.count_nonzero(np.abs(u[late]) >= self.limit * (1.0 - 1e-12)))
         reached_before = self.k_reach is not None
         if reached_before:
             self.sq_after += float(np.sum(sigma ** 2))
@@ -209,6 +234,7 @@ class JointMetrics:
             return np.fromfile(self._u, dtype=np.float64, count=count)
 
         out["control_hf_rms"] = hf_rms_segments(read, nw, T, self.cutoff)
+        out.update(self._settled(out["late_error_max"]))
         if self.ff_max is not None:
             out["fixed_float_max_diff"] = self.ff_max
             out["fixed_float_max_lsb"] = float(self.ff_max / self.iref_lsb)
@@ -219,8 +245,30 @@ class JointMetrics:
             out["fixed_float_max_at"] = None
         return out
 
+    def _settled(self, late_error_max):
+        share = self.late_sat / self.late_n if (self.late_n and self.limit is not None) else None
+        ratio = late_error_max / self.scale if (late_error_max is not None and self.scale) else None
+        env = (self.late_max_2 / self.late_max_1 if self.late_max_1 > 0 else None) if self.late_n else None
+        problem = None
+        if share is not None and share > self.settle_saturation:
+            problem = f"the control is at the current limit on {100 * share:.0f} % of the late ticks"
+        elif ratio is not None and ratio > self.settle_error and env is not None and env > 0.5:
+            problem = (f"the late error stays at {100 * ratio:.1f} % of the reference's size and does not shrink "
+                       f"(second half / first half of the late window: {env:.2f})")
+        return {"settled": problem is None if self.late_n else None, "settle_problem": problem,
+                "late_saturated_share": share, "late_error_ratio": ratio, "late_envelope_ratio": env}
+
     def close(self):
         self._u.close()
+
+
+def _reference_scale(ref):
+    """The size of a reference's motion (rad): the step, the amplitude, the ramp's travel; 0 for a hold."""
+    if ref.kind in ("step", "ramp"):
+        return abs(ref.position)
+    if ref.kind in ("sine", "cosine"):
+        return abs(ref.amplitude)
+    return 0.0
 
 
 def _column(rec, key):

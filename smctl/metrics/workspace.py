@@ -22,6 +22,9 @@
 * ``fixed_float_max_diff``: max |iref_fixed - iref_float| of joint i (A, and in iref LSB).
 * impedance directions: ``impedance_force`` and ``impedance_displacement`` (x - x_ref), means over
   the last 10 % of the run, and ``impedance_residual`` = |F - D (x - x_ref)| (N): the target spring.
+* ``settled``: joint i's current is at the current limit on at most metrics.settle_saturation (20 %)
+  of the ticks after metrics.late_start (``late_saturated_share``); ``settle_problem`` says which joint is not. A run
+  that does not settle fails unless its spec asserts ``settled: false``.
 The scalar metrics used by assertions are the worst over both directions / joints.
 
 Computed online (:class:`WsMetrics`), chunk by chunk of the per-tick record, with bounded memory:
@@ -69,6 +72,11 @@ class _Direction:
         other = "xy"[1 - i]
         self.step_times = [ts for w in spec.plant.walls if w.direction == other for ts, _z in w.steps]
         self.sign = _direction_sign(d.reference)
+        self.late_start = spec.metrics.late_start
+        self.limit = spec.actuator.current_limit
+        self.late_n = 0
+        self.late_sat = 0
+        self.settle_saturation = spec.metrics.settle_saturation
         self.fs_prev = None
         self.contacts = 0
         self.force_max = None
@@ -165,6 +173,9 @@ class _Direction:
             self.n_settled_pairs += int(ok.sum())
         self.u_prev = float(u[-1])
         self.settled_prev = bool(settled[-1])
+        late = t >= self.late_start
+        self.late_n += int(np.count_nonzero(late))
+        self.late_sat += int(np.count_nonzero(np.abs(u[late]) >= self.limit * (1.0 - 1e-12)))
         diff = np.abs(cols[f"fix{i}"] - cols[f"flt{i}"])
         k = int(np.argmax(diff))
         if self.ff_max is None or diff[k] > self.ff_max or (diff[k] != diff[k] and self.ff_max == self.ff_max):
@@ -196,6 +207,7 @@ class _Direction:
         m["fixed_float_max_diff"] = self.ff_max
         m["fixed_float_max_lsb"] = float(self.ff_max / IREF_LSB) if self.ff_max is not None else None
         m["fixed_float_max_at"] = self.ff_at
+        m["late_saturated_share"] = self.late_sat / self.late_n if self.late_n else None
         if self.impedance:
             # the target impedance at rest: F = D (x - x_ref), over the last 10 % of the run
             cols = []
@@ -248,6 +260,13 @@ class WsMetrics:
             vals = [m[key] for m in out["directions"] if m[key] is not None]
             return max(vals) if vals else None
 
+        shares = [(i, m["late_saturated_share"]) for i, m in enumerate(out["directions"])
+                  if m["late_saturated_share"] is not None]
+        out["late_saturated_share"] = max((s for _i, s in shares), default=None)
+        bad = [f"joint {j + 1}'s current is at the current limit on {100 * s:.0f} % of the late ticks"
+               for j, s in shares if s > self.dirs[j].settle_saturation]
+        out["settled"] = not bad if shares else None
+        out["settle_problem"] = "; ".join(bad) or None
         imp = [m["impedance_residual"] for m in out["directions"] if "impedance_residual" in m]
         out["impedance_residual"] = max(imp) if imp else None
         for key in ("force_overshoot", "force_error_settled", "mass_change_force_dev", "wall_step_force_dev",

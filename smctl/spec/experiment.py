@@ -179,6 +179,12 @@ class MetricsSpec(_Strict):
     late_start: float = Field(0.3, ge=0, description="s, the late error is the largest |x1ref - x1| after this time")
     reach_band: float = Field(0.01, gt=0, description="rad/s, the manifold is reached when |sigma| first falls within this band")
     hf_cutoff: float = Field(50.0, gt=0, description="Hz, cut-off above which the control's power counts as chattering")
+    settle_saturation: float = Field(
+        0.2, gt=0, le=1, description="a loop has not settled if its control is at the current limit on more than this "
+        "share of the late ticks (laws 42 and 17)")
+    settle_error: float = Field(
+        0.05, gt=0, description="... or if its late error stays above this share of the reference's size (the step, "
+        "the amplitude) without shrinking")
 
 
 class Assertions(_Strict):
@@ -195,6 +201,9 @@ class Assertions(_Strict):
     control_hf_rms_min: Optional[float] = Field(None, description="A")
     fixed_float_max_lsb: Optional[float] = Field(None, description="iref LSB, largest |fixed - float| current reference")
     bus_load_max: Optional[float] = Field(None, description="%, measured bus load")
+    settled: Optional[bool] = Field(
+        None, description="the loop must settle (the default: a run that does not settle fails), or, false, is "
+        "expected not to (a chattering law)")
 
 
 class WsControllerSpec(_Strict):
@@ -241,6 +250,8 @@ class WsAssertions(_Strict):
     fixed_float_max_lsb: Optional[float] = Field(None, description="iref LSB, largest |fixed - float|")
     bus_load_max: Optional[float] = Field(None, description="%")
     impedance_residual_max: Optional[float] = Field(None, description="N, |F - D (x - x_ref)| at rest")
+    settled: Optional[bool] = Field(
+        None, description="the loop must settle (the default: a run that does not settle fails), or, false, is expected not to")
 
 
 class WorkspaceSpec(_Strict):
