@@ -1,4 +1,5 @@
 import pathlib
+import signal
 import sys
 
 import pytest
@@ -8,6 +9,11 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 EXPERIMENTS = ROOT / "experiments"
+
+# Ctrl-C is Python's KeyboardInterrupt in these tests, also where the suite was started with SIGINT
+# ignored (a background job of a non-interactive shell inherits SIG_IGN, and Python keeps it)
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _run(spec_path, out, controller=None):
