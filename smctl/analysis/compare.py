@@ -22,6 +22,7 @@ Both read the log through :mod:`smctl.analysis.run` and return report objects wi
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
@@ -39,7 +40,8 @@ from smctl.analysis.run import (
     split_signals,
 )
 from smctl.errors import UserError
-from smctl.runlog.contract import AXIS_TOPIC, SHADOW_LSB, is_workspace, unit_of
+from smctl.runlog.contract import AXIS_TOPIC, RESULT_METADATA, SHADOW_LSB, is_workspace, unit_of
+from smctl.runlog.mcap.reader import RunLogError
 from smctl.runlog.contract import axis_topic
 
 __all__ = [
@@ -101,6 +103,11 @@ class ShadowSignal:
     max_lsb: Optional[float]
     rms_lsb: Optional[float]
     bits: Optional[float]  # log2(max_lsb), 0 below 1 LSB
+    # the run's own comparison at every tick (its smctl.result metrics; the log may hold every Nth):
+    # the current reference only, None where the log has no result
+    tick_max_abs: Optional[float] = None
+    tick_max_lsb: Optional[float] = None
+    tick_max_at: Optional[float] = None
 
 
 @dataclass
@@ -117,6 +124,7 @@ class ShadowReport:
     truncated: bool
     warnings: List[str]
     signals: List[ShadowSignal]
+    decimation: int = 1  # the log holds every Nth tick's messages
 
     @property
     def exit_code(self) -> int:
@@ -127,7 +135,8 @@ class ShadowReport:
         d["mode"] = "shadow"
         d["exit_code"] = self.exit_code
         for s in d["signals"]:
-            for k in ("max_abs", "rms", "max_at", "lsb", "max_lsb", "rms_lsb", "bits"):
+            for k in ("max_abs", "rms", "max_at", "lsb", "max_lsb", "rms_lsb", "bits", "tick_max_abs", "tick_max_lsb",
+                      "tick_max_at"):
                 s[k] = _num(s[k])
         return d
 
@@ -218,6 +227,13 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
             signals.append(ShadowSignal(a, sig, unit_of(axis_topic(a, "fixed"), sig, is_workspace(r.meta)), n, mx, rms, at,
                                         lsb_field, lsb,
                                         max_lsb, rms_lsb, bits))
+    per_tick = _per_tick(r)
+    for s in signals:
+        if s.signal == "iref" and s.axis < len(per_tick) and per_tick[s.axis]:
+            m = per_tick[s.axis]
+            s.tick_max_abs, s.tick_max_lsb, s.tick_max_at = (m.get("fixed_float_max_diff"), m.get("fixed_float_max_lsb"),
+                                                            m.get("fixed_float_max_at"))
+    decimation = int((spec_d.get("log") or {}).get("decimation") or 1)
     warnings = r.warnings()
     # the 1-LSB contract holds for law (42) with base: measured; a sign law's output jumps by 2F
     # wherever the two sigmas straddle zero, which is reported, not judged
@@ -230,23 +246,51 @@ def shadow_compare(run, tolerance_lsb: float = 1.0) -> ShadowReport:
                             "no matched fixed/float samples of the current reference to compare")
         if any(s.lsb is None for s in irefs):
             raise UserError(r.path, "metadata smctl.run.lsb", "has no iref_raw: cannot express the difference in LSB")
-        worst = max(irefs, key=lambda s: math.inf if s.max_lsb is None or math.isnan(s.max_lsb) else s.max_lsb)
-        bad = [s for s in irefs if s.max_lsb is None or not (s.max_lsb <= tolerance_lsb)]
+        worst = max(irefs, key=lambda s: math.inf if _judged(s) is None or math.isnan(_judged(s)) else _judged(s))
+        bad = [s for s in irefs if _judged(s) is None or not (_judged(s) <= tolerance_lsb)]
         within = not bad
         verdict = "within" if within else "OUT of"
-        note = (f"base: measured: current reference {verdict} tolerance: max {num_text(worst.max_lsb)} LSB "
-                f"(axis {worst.axis}, t = {num_text(worst.max_at)} s) vs {num_text(tolerance_lsb)} LSB")
+        note = (f"base: measured: current reference {verdict} tolerance: max {num_text(_judged(worst))} LSB "
+                f"(axis {worst.axis}, t = {num_text(_judged_at(worst))} s{_where(worst)}) vs {num_text(tolerance_lsb)} LSB")
     else:
-        worst = max(irefs, key=lambda s: s.max_lsb or 0.0) if irefs else None
-        drift = f"max {num_text(worst.max_lsb)} LSB at t = {num_text(worst.max_at)} s" if worst else "nothing to report"
+        worst = max(irefs, key=lambda s: _judged(s) or 0.0) if irefs else None
+        drift = (f"max {num_text(_judged(worst))} LSB at t = {num_text(_judged_at(worst))} s{_where(worst)}"
+                 if worst else "nothing to report")
         why = ("the fixed-point law integrates its own previous output, so the shadow may drift"
                if base != "measured" else f"law {law}: no LSB bound applies")
         note = f"base: {base or 'unknown'}: {why}; difference reported, not judged ({drift})"
     return ShadowReport(
         run=r.arg, path=str(r.path), spec_name=r.name, law=law, base=base, tolerance_lsb=float(tolerance_lsb),
         enforced=enforced, within=within, note=note, truncated=bool(r.log.truncated), warnings=warnings,
-        signals=signals,
+        signals=signals, decimation=decimation,
     )
+
+
+def _per_tick(r: Run) -> list:
+    """Per axis, the run's own fixed/float comparison at every tick (its ``smctl.result`` metrics):
+    ``axes[i]`` of several joints, ``directions[i]`` of the work space, the top level of one joint."""
+    try:
+        raw = r.log.metadata().get(RESULT_METADATA, {}).get("metrics")
+        m = json.loads(raw) if raw else {}
+    except (RunLogError, ValueError):
+        return []
+    if not isinstance(m, dict):
+        return []
+    per = m.get("axes") or m.get("directions") or [m]
+    return [x if isinstance(x, dict) else {} for x in per]
+
+
+def _judged(s):
+    """The difference the verdict uses: every tick's where the run recorded it, else the logged samples'."""
+    return s.tick_max_lsb if s.tick_max_lsb is not None else s.max_lsb
+
+
+def _judged_at(s):
+    return s.tick_max_at if s.tick_max_lsb is not None else s.max_at
+
+
+def _where(s):
+    return ", every tick" if s.tick_max_lsb is not None else ", logged samples"
 
 
 # --------------------------------------------------------------------------- two runs

@@ -189,6 +189,13 @@ def print_shadow_report(console, rep) -> None:
             lsbs.setdefault(s.signal, f"{s.signal} {num_text(s.lsb)} {s.unit} ({s.lsb_field})")
     if lsbs:
         console.print("LSB: " + ", ".join(lsbs.values()), markup=False, highlight=False, soft_wrap=True)
+    logged = "every logged tick" if rep.decimation == 1 else f"every {rep.decimation}th tick, as logged"
+    for s in rep.signals:
+        if s.tick_max_lsb is not None:
+            name = f"axis{s.axis}.{s.signal}" if several else s.signal
+            console.print(f"{name} at every tick (the run's own comparison; the table: {logged}): max |diff| "
+                          f"{_with_unit(num_text(s.tick_max_abs), s.unit)} = {num_text(s.tick_max_lsb)} LSB at t = "
+                          f"{num_text(s.tick_max_at)} s", markup=False, highlight=False, soft_wrap=True)
     if rep.enforced:
         mark = "[green]ok[/green]" if rep.within else "[red]FAIL[/red]"
     else:
