@@ -75,7 +75,13 @@ def evaluate_all(spec, metrics):
     kind = controller_kind(spec)
     if kind == "workspace":
         a = spec.workspace.assertions
-        return evaluate(a, metrics, kind) + _must_settle(a, metrics, "settled")
+        results = evaluate(a, metrics, kind) + _must_settle(a, metrics, "settled")
+        for i, d in enumerate(spec.workspace.directions):  # each direction's own bounds, on its metrics
+            per = (metrics.get("directions") or [{}, {}])[i]
+            for r in evaluate(d.assertions, {**per, "bus_load_percent": metrics.get("bus_load_percent")}, kind):
+                r["name"] = f"{'xy'[i]}.{r['name']}"
+                results.append(r)
+        return results
     results = evaluate(spec.assertions, metrics, kind)
     per_axis = metrics.get("axes") or [metrics]
     if spec.controller is None:  # axes given one by one (an arm): each its own assertions, on its metrics

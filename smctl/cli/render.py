@@ -28,52 +28,81 @@ def val(m, name, digits=4):
     return fmt(m.get(name), metrics.unit(name), digits)
 
 
+def summary_columns(summary, spec):
+    """The value columns of the summary table: one per axis (joint or work-space direction), labelled."""
+    if spec.workspace is not None:
+        return ["x", "y"]
+    n = len(summary["metrics"].get("axes") or [None])
+    return ["value"] if n == 1 else [f"joint {i + 1}" for i in range(n)]
+
+
 def summary_rows(summary, spec):
-    """Rows (metric, value, note) of the summary table of `smctl run`."""
+    """Rows (metric, value per axis..., note) of the summary table of `smctl run`."""
     m = summary["metrics"]
     if spec.workspace is not None:
         return ws_summary_rows(m, spec)
+    axes = m.get("axes") or [m]
+
+    def each(name, digits=4):
+        return [val(a, name, digits) for a in axes]
+
+    def run_row(label, value, note):
+        return (label, value, *[""] * (len(axes) - 1), note)
+
+    problems = "; ".join(f"{'' if len(axes) == 1 else f'joint {i + 1}: '}{a['settle_problem']}"
+                         for i, a in enumerate(axes) if a.get("settle_problem"))
     rows = [
-        ("late max error", val(m, "late_error_max"), f"|x1ref - x1| for t >= {spec.metrics.late_start} s"),
-        ("steady-state error", val(m, "steady_state_error"), "|mean error| in the same window"),
-        ("reached manifold", val(m, "reached"), f"|sigma| <= {spec.metrics.reach_band} rad/s"),
-        ("reaching time", val(m, "reaching_time"), ""),
-        ("sigma RMS after reaching", val(m, "sigma_rms_after_reaching"), ""),
-        ("overshoot", val(m, "overshoot"), ""),
-        ("control total variation", val(m, "control_tv_per_s"), "sum |du| per second"),
-        ("control HF RMS", val(m, "control_hf_rms"), f"above {spec.metrics.hf_cutoff} Hz"),
-        ("fixed vs float max |d iref|", val(m, "fixed_float_max_diff"),
-         f"{val(m, 'fixed_float_max_lsb')} at t = {val(m, 'fixed_float_max_at')}"),
-        ("CAN frames", val(m, "frames"), f"{val(m, 'frames_during_run')} during the experiment"),
-        ("bus load", val(m, "bus_load_percent", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"),
+        ("late max error", *each("late_error_max"), f"|x1ref - x1| for t >= {spec.metrics.late_start} s"),
+        ("steady-state error", *each("steady_state_error"), "|mean error| in the same window"),
+        ("reached manifold", *each("reached"), f"|sigma| <= {spec.metrics.reach_band} rad/s"),
+        ("reaching time", *each("reaching_time"), ""),
+        ("sigma RMS after reaching", *each("sigma_rms_after_reaching"), ""),
+        ("overshoot", *each("overshoot"), ""),
+        ("control total variation", *each("control_tv_per_s"), "sum |du| per second"),
+        ("control HF RMS", *each("control_hf_rms"), f"above {spec.metrics.hf_cutoff} Hz"),
+        ("fixed vs float max |d iref|", *each("fixed_float_max_diff"), "at every tick"),
+        ("  in iref LSB, at", *[f"{val(a, 'fixed_float_max_lsb')}, {val(a, 'fixed_float_max_at')}" for a in axes], ""),
+        ("settled", *each("settled"), problems or "no sustained saturation; the late error shrinks"),
+        run_row("CAN frames", val(m, "frames"), f"{val(m, 'frames_during_run')} during the experiment"),
+        run_row("bus load", val(m, "bus_load_percent", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"),
     ]
     return rows
 
 
 def ws_summary_rows(m, spec):
-    """The summary rows of a work-space run (x | y in each row)."""
-    rows = []
+    """The summary rows of a work-space run: a column per direction (x, y); joint i's current under
+    direction i."""
     dirs = m.get("directions") or [{}, {}]
+
     def both(key):
-        return " | ".join(val(d, key) for d in dirs)
-    rows.append(("contacts (x | y)", both("contacts"), ""))
-    rows.append(("force max", both("force_max"), "contact force pushing out of the wall"))
-    rows.append(("force overshoot", both("force_overshoot"), f"within {spec.workspace.force_settle} s of each contact"))
-    rows.append(("force error settled", both("force_error_settled"), "|F - F_ref| on the settled force branch"))
-    rows.append(("mass change force dev", both("mass_change_force_dev"), "0.5 s after each mass change"))
-    rows.append(("wall step force dev", both("wall_step_force_dev"), "0.5 s after the other direction's wall steps"))
-    rows.append(("position overshoot", both("position_overshoot"), "tip ahead of its reference while tracking"))
-    rows.append(("branch switches", both("branch_switches"), "tracking <-> force"))
-    rows.append(("branch transitions", both("branch_episodes"), "switches < 50 ms apart counted once"))
-    rows.append(("current TV, force settled", both("control_tv_settled"), "chattering in force control"))
+        return [val(d, key) for d in dirs]
+
+    rows = [
+        ("contacts", *both("contacts"), ""),
+        ("force max", *both("force_max"), "contact force pushing out of the wall"),
+        ("force overshoot", *both("force_overshoot"), f"within {spec.workspace.force_settle} s of each contact"),
+        ("force error settled", *both("force_error_settled"), "|F - F_ref| on the settled force branch"),
+        ("mass change force dev", *both("mass_change_force_dev"), "0.5 s after each mass change"),
+        ("wall step force dev", *both("wall_step_force_dev"), "0.5 s after the other direction's wall steps"),
+        ("position overshoot", *both("position_overshoot"), "tip ahead of its reference while tracking"),
+        ("branch switches", *both("branch_switches"), "tracking <-> force"),
+        ("branch transitions", *both("branch_episodes"), "switches < 50 ms apart counted once"),
+        ("current TV, force settled", *both("control_tv_settled"), "chattering in force control"),
+    ]
     if any("impedance_residual" in d for d in dirs):
-        rows.append(("impedance force", both("impedance_force"), "world force at rest"))
-        rows.append(("impedance displacement", both("impedance_displacement"), "x - x_ref at rest"))
-        rows.append(("impedance residual", both("impedance_residual"), "|F - D (x - x_ref)|"))
-    rows.append(("joint current TV", both("control_tv_per_s"), "joint 1 | joint 2"))
-    rows.append(("fixed vs float max |d iref|", both("fixed_float_max_diff"), both("fixed_float_max_lsb")))
-    rows.append(("CAN frames", val(m, "frames"), f"{val(m, 'frames_during_run')} during the experiment"))
-    rows.append(("bus load", val(m, "bus_load_percent", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"))
+        rows += [
+            ("impedance force", *both("impedance_force"), "world force at rest"),
+            ("impedance displacement", *both("impedance_displacement"), "x - x_ref at rest"),
+            ("impedance residual", *both("impedance_residual"), "|F - D (x - x_ref)|"),
+        ]
+    rows += [
+        ("joint current TV", *both("control_tv_per_s"), "joint 1 under x, joint 2 under y"),
+        ("fixed vs float max |d iref|", *both("fixed_float_max_diff"), "at every tick"),
+        ("  in iref LSB", *both("fixed_float_max_lsb"), ""),
+        ("current at the limit (late)", *both("late_saturated_share"), m.get("settle_problem") or "settled"),
+        ("CAN frames", val(m, "frames"), "", f"{val(m, 'frames_during_run')} during the experiment"),
+        ("bus load", val(m, "bus_load_percent", 3), "", f"at {spec.can.bitrate / 1000:g} kbit/s"),
+    ]
     return rows
 
 
@@ -81,11 +110,19 @@ def print_summary(console, summary, spec, run_dir):
     """The table, the assertions and the run directory printed by `smctl run`."""
     table = Table(title=f"{spec.name} ({summary['law']} on {summary['controller']}): {summary['status']}")
     table.add_column("metric")
-    table.add_column("value", justify="right")
+    columns = summary_columns(summary, spec)
+    for col in columns:
+        table.add_column(col, justify="right")
     table.add_column("note")
     for row in summary_rows(summary, spec):
         table.add_row(*row)
-    console.print(table)
+    # a column per axis: not squeezed into 80 characters where the output is not a terminal
+    if console.is_terminal or len(columns) == 1:
+        console.print(table)
+    else:
+        from rich.console import Console
+
+        Console(file=console.file, width=max(console.width, 60 + 20 * len(columns))).print(table)
     for a in summary["assertions"]:
         mark = "ok  " if a["ok"] else "FAIL"
         detail = f": {a['detail']}" if a.get("detail") else ""

@@ -62,6 +62,7 @@ WORKSPACE = (
 #: per work-space direction (``metrics["directions"][i]``), besides the scalars above
 WORKSPACE_DIRECTION = WORKSPACE[1:-4] + (
     Metric("late_saturated_share", "", "share of late ticks with this joint's current at the limit"),
+    Metric("settled", "", "this joint's current at the limit on at most metrics.settle_saturation of the late ticks"),
     Metric("contacts", "", "contact onsets"),
     Metric("force_max", "N", "largest contact force pushing out of the wall"),
     Metric("fixed_float_max_at", "s", "where the joint's largest |fixed - float| occurs"),

@@ -207,7 +207,8 @@ class _Direction:
         m["fixed_float_max_diff"] = self.ff_max
         m["fixed_float_max_lsb"] = float(self.ff_max / IREF_LSB) if self.ff_max is not None else None
         m["fixed_float_max_at"] = self.ff_at
-        m["late_saturated_share"] = self.late_sat / self.late_n if self.late_n else None
+        m["late_saturated_share"] = share = self.late_sat / self.late_n if self.late_n else None
+        m["settled"] = share <= self.settle_saturation if share is not None else None
         if self.impedance:
             # the target impedance at rest: F = D (x - x_ref), over the last 10 % of the run
             cols = []

@@ -234,6 +234,8 @@ class WsDirectionSpec(_Strict):
     wall: Literal[1, -1, 0] = Field(0, description="inward sign of this direction's wall (+1 stops +motion), 0: none")
     stiffness: float = Field(0.0, ge=0, description="N/m, target stiffness D of an impedance direction")
     damping: float = Field(0.0, ge=0, description="N s/m, target damping K of an impedance direction")
+    assertions: WsAssertions = Field(default_factory=lambda: WsAssertions(),
+                                     description="bounds on this direction's own metrics (x.<name>, y.<name>)")
 
 
 class WsAssertions(_Strict):
