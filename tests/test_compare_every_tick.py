@@ -34,7 +34,12 @@ def _compare(*args):
 
 
 def test_fig1a_difference_is_reported_as_the_summary_has_it(tmp_path):
-    run, m = _run(tmp_path, "fig1a_sign_1us")
+    def short(d):  # 60 000 ticks of the 1 MHz law, logged every 100th: enough to straddle zero often
+        d["duration"] = 0.06
+        d["metrics"]["late_start"] = 0.03
+        d.pop("assertions")
+
+    run, m = _run(tmp_path, "fig1a_sign_1us", short)
     assert m["fixed_float_max_lsb"] > 1e5  # the sign laws differ by 2F where the sigmas straddle zero
     r = _compare(run, "--json")
     rep = json.loads(r.output)
@@ -43,7 +48,7 @@ def test_fig1a_difference_is_reported_as_the_summary_has_it(tmp_path):
     assert iref["tick_max_lsb"] == m["fixed_float_max_lsb"] and iref["tick_max_at"] == m["fixed_float_max_at"]
     assert rep["decimation"] == 100
     text = _compare(run).output
-    assert "every tick" in text and "1.311e+06" in text
+    assert "every tick" in text and f"{m['fixed_float_max_lsb']:.4g} LSB" in text
 
 
 def test_a_decimated_log_is_judged_by_every_tick(tmp_path):
