@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # Fig. 1a: the discontinuous law (5), u = 20 sign(sigma), sampled at T = 1 us (1 MHz law, 1 kHz host cycle),
 # on the drive's firmware, sigma from encoder samples. Paper: T = 1 ms, C = 100, d11 = 800, u in [-20, 20] A,
 # step x1ref = 0.01 rad at t = 0, iL = 5 A then 5 + 5 sin(25.84 t) after 0.2 s.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # Fig. 1b: the discontinuous law (5) sampled at T = 1 ms: low-frequency chattering. Paper: T = 1 ms, C = 100, d11 = 800, u in [-20, 20] A,
 # step x1ref = 0.01 rad at t = 0, iL = 5 A then 5 + 5 sin(25.84 t) after 0.2 s.
 description: "Fig. 1b, discontinuous law (5) at T = 1 ms on the firmware: chattering"

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # Fig. 1c as in the paper: law (17), u(kT) = sat[u(kT-T) + 0.25 (d11 sigma + dsigma/dt)], with the exact
 # sigma and dsigma/dt of the plant. Float only: a drive cannot measure dsigma/dt. Paper: T = 1 ms, C = 100, d11 = 800, u in [-20, 20] A,
 # step x1ref = 0.01 rad at t = 0, iL = 5 A then 5 + 5 sin(25.84 t) after 0.2 s.

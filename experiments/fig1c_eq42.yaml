@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # Fig. 1c with the implementable law: eq. (42) with T^-1 (= eq. 20, B2 = G*Bi = 4) on the drive's
 # fixed-point firmware, sigma from encoder samples. Paper: T = 1 ms, C = 100, d11 = 800, u in [-20, 20] A,
 # step x1ref = 0.01 rad at t = 0, iL = 5 A then 5 + 5 sin(25.84 t) after 0.2 s.

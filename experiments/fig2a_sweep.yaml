@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=sweep.schema.json
 # Fig. 2a/2c: law (17) as in Fig. 1c (exact dsigma/dt, float), T = 1 ms, C = 15, d11 = 2C, 4C, 8C.
 # Paper, section 2: "In Fig. 2a the change of coefficient d11 is selected to be d11 = 2C, 4C and 8C
 # respectively and C = 15 ... the reaching stage changes with the change of d11 as it was predicted";

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=sweep.schema.json
 # Fig. 2b/2d: law (17) as in Fig. 1c (exact dsigma/dt, float), T = 1 ms, d11 = 8C, C = 5, 10, 15.
 # Paper, section 2: "In Fig. 2b the value d11 = 8C is kept while C is changed to be C = 5, 10 and 15";
 # Fig. 2d: the Lyapunov function v = sigma^2/2, sigma and the error against time.

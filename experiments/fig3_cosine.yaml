@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # Fig. 3c (last diagram): cosine tracking on the second joint: small tracking error, smooth current. Law (42)
 # (Table 3, row 3: joint space) on one fixed-point drive per joint, sigma = 15 e + de/dt, d22 = 100.
 # The paper's arm (masses, lengths, inertias, KT, encoder) is not given: every plant value below is a

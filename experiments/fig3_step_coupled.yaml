@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # Fig. 3c (second diagram): the step of fig3_step.yaml while the third joint tracks a sinusoid: the coupling
 # acts as a disturbance on joint 2 and the step response barely changes (tests/test_fig3.py compares). Law (42)
 # (Table 3, row 3: joint space) on one fixed-point drive per joint, sigma = 15 e + de/dt, d22 = 100.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # Fig. 4: compliance control of a 2-DOF arm in the vertical plane with one law, eq. (48): tracking in free
 # space, force control on contact in x, then in y, then both, a mass change at 3 s. Parameters from the
 # paper: m1 = 0.5 kg, m2 = 1 kg -> 4 kg at 3 s, l1 = l2 = 1 m, Hx = 5000, Hy = 10000 (controller designed

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # A single task: force control (46)-(47) against a static floor with the work-space controller, the other
 # direction tracking. Shows that the force reference is achieved. The arm and contact model are those of
 # fig4_compliance.yaml (paper values); the scenario is a choice: the tip starts resting on the floor

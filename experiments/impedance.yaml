@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=spec.schema.json
 # A single task: impedance control (43)-(44), first-order target (M_d = 0) as Table 2's reduced-order
 # manifold: sigma = (D e + K de/dt + F) / K. The tip's reference in y is 2 cm below a floor it rests on;
 # with a target stiffness D = 500 N/m the tip must settle where D (y_ref - y) balances the contact force:

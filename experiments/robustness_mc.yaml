@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=sweep.schema.json
 # Monte-Carlo robustness of Fig. 1c's implementable law (42) on the fixed-point firmware: the law keeps
 # its nominal design (G*Bi = 4 rad/s^2 per A, C = 100, d11 = 800) while the plant's true gain and the
 # load current vary around the nominal. For the incremental law with a true gain r times the nominal one,

@@ -12,7 +12,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 #: stage of each package (lower first); a module may import its own stage and the ones below
 LAYERS = [
-    ("firmware_model", "smctl.errors", "smctl._signals", "smctl"),
+    ("firmware_model", "smctl.errors", "smctl._signals", "smctl._progress", "smctl"),
     ("smctl.spec", "smctl.plants", "smctl.bus.bits", "smctl.shadow", "smctl.metrics", "smctl.runlog.contract",
      "smctl.runlog.schemas"),
     ("smctl.resolve", "smctl.bus", "smctl.runlog"),

@@ -10,7 +10,9 @@ a warning on stderr says where it was cut short (``RunLog.truncated_at``).
 Frames come from ``/can/frames``; message names from the DBC attached to the
 log (``smctl.dbc``), else the packaged one; the bit time from metadata
 ``smctl.run`` -> ``resolved`` -> ``bit_ns`` (or ``smctl.can`` -> ``bit_ns`` for a
-log written by :class:`smctl.runlog.can_plugin.McapWriter` with ``bitrate=``).
+log written by :class:`smctl.runlog.can_plugin.McapWriter` with ``bitrate=``);
+the run's wall-clock start from ``smctl.run`` -> ``start_time`` (a log without it:
+0, 1970, with a note).
 
 Definitions used throughout
 ---------------------------
@@ -25,9 +27,15 @@ Definitions used throughout
   population standard deviation), in µs.
 * Latency of a frame = ``wait_ns`` (queued until it started on the bus) + its
   transmission time ``bits * bit_ns``.
-* ``can dump`` writes can-utils' ``candump -L`` lines; with ``--decode`` the signals
-  follow each frame on a ``# :: ...`` comment line (cantools' ``-L`` parser rejects
-  any text after the data on the frame line itself; see :data:`DECODED_PREFIX`).
+* A frame's absolute time (``can dump``, ``can export``) is the run's wall-clock
+  start + its log time; ``--start``/``--end`` and the figures of ``list``/``stats``
+  are in log time (simulated seconds since the run start).
+* Its direction is seen from one node (``--node``, default the host): Tx for the
+  frames that node sent, Rx for the others.
+* ``can dump`` writes can-utils' ``candump -L -x`` lines (:mod:`smctl.analysis.candump`),
+  as ``can export OUT.log`` does; with ``--decode`` each frame's signals go on a
+  ``# :: ...`` line of their own (:func:`dump_decoded`), which the command writes to
+  stderr: python-can's candump reader takes no line but a frame's.
 """
 
 from __future__ import annotations
@@ -39,23 +47,21 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple
 
-from smctl.analysis.export_formats import EXPORT_FORMATS
+from smctl.analysis.candump import CAN_ERR_MASK, CHANNEL, DECODED_PREFIX, candump_line
+from smctl.analysis.export_formats import EXPORT_FORMATS, missing_package
 from smctl.errors import UserError
-from smctl.runlog.can_plugin import FRAMES_TOPIC, bit_ns_of, frame_message
+from smctl.runlog.can_plugin import DEFAULT_NODE, FRAMES_TOPIC, bit_ns_of, check_node, start_of
 from smctl.runlog.mcap.reader import RunLog, RunLogError, open_run
 
 __all__ = [
-    "CanRun", "open_can_run", "parse_can_id", "seconds_to_ns",
+    "CanRun", "open_can_run", "parse_can_id", "seconds_to_ns", "parse_node",
     "IdRow", "ListResult", "can_list",
-    "select_frames", "format_candump", "SignalText", "format_decoded", "dump_lines", "write_lines",
+    "select_frames", "format_candump", "SignalText", "format_decoded", "dump_lines", "dump_decoded",
+    "write_lines", "write_pairs", "DECODED_PREFIX",
     "IdTiming", "StatsResult", "can_stats",
-    "EXPORT_FORMATS", "ExportResult", "export",
+    "EXPORT_FORMATS", "ExportResult", "check_export_path", "export",
 ]
 
-CHANNEL = "can0"
-CAN_ERR_FLAG = 0x20000000  # linux/can.h: error frame flag in the CAN id
-CAN_ERR_BUSERROR = 0x00000080  # error class "bus error" (what python-can writes too)
-CAN_ERR_MASK = 0x1FFFFFFF
 _EXT = 1 << 32  # aggregation key bit: extended ID
 _ERR_KEY = -1  # aggregation key of error frames
 
@@ -74,6 +80,9 @@ class CanRun:
     bit_ns: Optional[int]
     t0_ns: Optional[int]
     notes: List[str] = field(default_factory=list)  # warnings for stderr
+    start_ns: int = 0  # wall-clock time of log time 0, ns since 1970 (0: unknown)
+    start_time: Optional[str] = None  # the same as recorded (ISO 8601 UTC), None when unknown
+    dbc: Optional[bytes] = None  # the DBC file the names come from
 
     @property
     def truncated(self) -> bool:
@@ -117,7 +126,14 @@ def open_can_run(run) -> CanRun:
         t0 = int((meta.get("smctl.run") or {}).get("t0_ns", ""))
     except ValueError:
         pass
-    return CanRun(path=log.path, log=log, db=db, dbc_source=source, bit_ns=bit_ns, t0_ns=t0, notes=notes)
+    start_ns, start_time, note = start_of(meta)
+    if note and FRAMES_TOPIC in log.topics():
+        notes.append(f"note: {log.path}: {note}")
+    from smctl.bus.dbc import DBC_NAME, dbc_text
+
+    dbc = attachments[DBC_NAME] if source.startswith("attachment") else dbc_text().encode()
+    return CanRun(path=log.path, log=log, db=db, dbc_source=source, bit_ns=bit_ns, t0_ns=t0, notes=notes,
+                  start_ns=start_ns, start_time=start_time, dbc=dbc)
 
 
 def _load_db(attachments: Dict[str, bytes], path, notes):
@@ -145,6 +161,14 @@ def parse_can_id(text: str) -> int:
     if not 0 <= value <= CAN_ERR_MASK:
         raise UserError(None, "--id", f"{text!r} is out of range (0 .. 0x1FFFFFFF)")
     return value
+
+
+def parse_node(node: str) -> str:
+    """The node whose frames are Tx (``--node``); :class:`UserError` for a name that is not a bus node."""
+    try:
+        return check_node(str(node))
+    except ValueError as exc:
+        raise UserError(None, "--node", str(exc)) from None
 
 
 def seconds_to_ns(value: Optional[float], option: str) -> Optional[int]:
@@ -324,31 +348,10 @@ def select_frames(
                 yield t, m
 
 
-def _frame_field(m: dict, channel: str) -> str:
-    """``can0 029#`` + payload part, as can-utils' sprint_canframe writes a classic frame."""
-    cid = m["id"]
-    if m.get("is_error"):
-        head = f"{channel} {CAN_ERR_FLAG | CAN_ERR_BUSERROR | (cid & CAN_ERR_MASK):08X}#"
-    elif m.get("is_extended"):
-        head = f"{channel} {cid & CAN_ERR_MASK:08X}#"
-    else:
-        head = f"{channel} {cid & 0x7FF:03X}#"
-    if m.get("is_remote") and not m.get("is_error"):
-        dlc = m.get("dlc") or 0
-        return head + (f"R{dlc:X}" if 0 < dlc <= 8 else "R")
-    return head + bytes(m["data"]).hex().upper()
-
-
-def format_candump(t_ns: int, m: dict, channel: str = CHANNEL) -> str:
-    """One frame in ``candump -L`` form: ``(0000000000.127000) can0 024#0000000002000000``.
-
-    Exactly as can-utils' candump writes it: seconds zero-padded to 10 digits,
-    microseconds truncated like the kernel's timeval, 3 hex digits for a standard ID,
-    8 for an extended one, uppercase data, ``R`` (+ DLC when not 0) for a remote frame,
-    error frames with ``CAN_ERR_FLAG | CAN_ERR_BUSERROR`` in the ID.
-    """
-    sec, ns = divmod(t_ns, 1_000_000_000)
-    return f"({sec:010d}.{ns // 1000:06d}) {_frame_field(m, channel)}"
+def format_candump(run: CanRun, t_ns: int, m: dict, node: str = DEFAULT_NODE, channel: str = CHANNEL) -> str:
+    """The ``candump -L -x`` line of a frame logged at ``t_ns`` (log time) in ``run``:
+    ``(1714566896.789188) can0 0A9#0000000000020000 R`` (:func:`smctl.analysis.candump.candump_line`)."""
+    return candump_line(run.start_ns + t_ns, m, m.get("sender") == node, channel)
 
 
 class SignalText:
@@ -392,39 +395,72 @@ def format_decoded(db, m: dict) -> str:
     return SignalText(db)(m)
 
 
-#: The decoded part of a frame goes on its own comment line right after the frame line.
-#: A suffix on the frame line itself is not possible: cantools' ``-L`` regex
-#: (``CandumpDefaultLogPattern``) ends in ``(\s+[RT])?$`` and rejects any text after
-#: the data, so such lines would be dropped by ``cantools decode`` / ``logreader.Parser``.
-#: Lines not starting with ``(`` are comments to can-utils (canplayer, log2asc) and
-#: unmatched lines are skipped by cantools' parser (``cantools decode`` echoes them).
-DECODED_PREFIX = "# :: "
-
-
 def dump_lines(
     run: CanRun,
     ids: Optional[Iterable[int]] = None,
     start_ns: Optional[int] = None,
     end_ns: Optional[int] = None,
-    decode: bool = False,
+    node: str = DEFAULT_NODE,
     channel: str = CHANNEL,
 ) -> Iterator[str]:
-    """Text of ``can dump`` (lines ending in newline), streamed frame by frame.
+    """Text of ``can dump`` (lines ending in newline), streamed frame by frame: one ``candump -L -x``
+    line per frame (:mod:`smctl.analysis.candump`), Tx for the frames ``node`` sent."""
+    start = run.start_ns
+    for t, m in select_frames(run, ids, start_ns, end_ns):
+        yield candump_line(start + t, m, m.get("sender") == node, channel) + "\n"
 
-    Without ``decode``: one ``candump -L`` line per frame.  With ``decode``: each frame
-    line is followed by ``# :: <Message>(<signal>: <value> <unit>, ...)``.
+
+def dump_decoded(
+    run: CanRun,
+    ids: Optional[Iterable[int]] = None,
+    start_ns: Optional[int] = None,
+    end_ns: Optional[int] = None,
+    node: str = DEFAULT_NODE,
+    channel: str = CHANNEL,
+) -> Iterator[Tuple[str, str]]:
+    """``can dump --decode``: per frame, its ``candump -L -x`` line and the line with its decoded signals,
+    ``# :: <Message>(<signal>: <value> <unit>, ...)`` (both ending in newline).
+
+    The decoded line is never part of the log: python-can's candump reader takes no other line than a
+    frame's (``ValueError`` on anything else), cantools' parser rejects any text after the direction;
+    a line not starting with ``(`` is a comment to can-utils and skipped by cantools. See
+    :func:`write_pairs`.
     """
-    frames = select_frames(run, ids, start_ns, end_ns)
-    if not decode:
-        for t, m in frames:
-            sec, ns = divmod(t, 1_000_000_000)
-            yield f"({sec:010d}.{ns // 1000:06d}) {_frame_field(m, channel)}\n"
-        return
     text = SignalText(run.db)
-    for t, m in frames:
-        sec, ns = divmod(t, 1_000_000_000)
-        yield (f"({sec:010d}.{ns // 1000:06d}) {_frame_field(m, channel)}\n"
+    start = run.start_ns
+    for t, m in select_frames(run, ids, start_ns, end_ns):
+        yield (candump_line(start + t, m, m.get("sender") == node, channel) + "\n",
                f"{DECODED_PREFIX}{text(m)}\n")
+
+
+def write_pairs(pairs: Iterable[Tuple[str, str]], first=None, second=None, batch: int = 256) -> int:
+    """Write ``(frame line, decoded line)`` pairs: frames to ``first`` (stdout), decoded lines to
+    ``second`` (stderr) after the frames of their batch; both to ``first`` in order when ``second`` is
+    None (the two streams are one file, e.g. a terminal or ``2>&1``). Returns the number of pairs."""
+    first = sys.stdout if first is None else first
+    if second is None:
+        return write_lines((f + d for f, d in pairs), first, batch)
+    n = 0
+    frames: List[str] = []
+    decoded: List[str] = []
+    for f, d in pairs:
+        frames.append(f)
+        decoded.append(d)
+        if len(frames) >= batch:
+            first.write("".join(frames))
+            first.flush()
+            second.write("".join(decoded))
+            second.flush()
+            n += len(frames)
+            frames.clear()
+            decoded.clear()
+    if frames:
+        first.write("".join(frames))
+        first.flush()
+        second.write("".join(decoded))
+        n += len(frames)
+    second.flush()
+    return n
 
 
 def write_lines(lines: Iterable[str], stream=None, batch: int = 256) -> int:
@@ -581,33 +617,48 @@ class ExportResult:
     format: str
     frames: int  # messages handed to the writer
     not_written: int  # of those, frames the format cannot hold (TRC: remote and error frames)
+    node: str = DEFAULT_NODE  # the frames this node sent are Tx
+    start_time: Optional[str] = None  # the run's wall-clock start (None: unknown, times from 1970)
+    time_base: str = ""  # how the file's frame times relate to the run (frame_writers.time_base_text)
 
 
-def export(run: CanRun, out) -> ExportResult:
-    """Write every frame to ``out`` with python-can's writer for its suffix."""
-    import can
-
+def check_export_path(out) -> str:
+    """OUT's suffix, checked before anything is read or written: a known format whose optional package
+    is installed; :class:`UserError` otherwise."""
     out = pathlib.Path(out)
     suffix = out.suffix.lower()
     if suffix not in EXPORT_FORMATS:
         raise UserError(out, None, f"unknown output format {suffix or '(no suffix)'!r}; "
                                    f"supported: {', '.join(EXPORT_FORMATS)}")
+    missing = missing_package(suffix)
+    if missing:
+        raise UserError(out, None, missing)
+    return suffix
+
+
+def export(run: CanRun, out, node: str = DEFAULT_NODE) -> ExportResult:
+    """Write every frame to ``out`` in the format of its suffix (:mod:`smctl.analysis.frame_writers`), at
+    the run's wall-clock start + its log time, Tx for the frames ``node`` sent."""
+    from smctl.analysis.frame_writers import open_frame_writer, time_base_text
+
+    out = pathlib.Path(out)
+    suffix = check_export_path(out)
+    node = parse_node(node)
     try:
-        writer = can.Logger(str(out))
+        writer = open_frame_writer(suffix, out, run.start_ns, run.start_time, run.dbc)
     except OSError as exc:
         raise UserError(out, None, f"cannot write: {exc.strerror or exc}") from None
     n = dropped = 0
-    trc = suffix == ".trc"
     try:
+        write = writer.write
         for _topic, t, m in run.log.messages(FRAMES_TOPIC):
-            msg = frame_message(t, m, CHANNEL)
-            if trc and (msg.is_remote_frame or msg.is_error_frame):
+            if write(t, m, m.get("sender") == node):
+                n += 1
+            else:
                 dropped += 1
-                continue  # TRCWriter would only log a warning per frame
-            writer.on_message_received(msg)
-            n += 1
     except OSError as exc:
         raise UserError(out, None, f"write failed: {exc.strerror or exc}") from None
     finally:
-        writer.stop()
-    return ExportResult(path=str(out), format=EXPORT_FORMATS[suffix], frames=n + dropped, not_written=dropped)
+        writer.close()
+    return ExportResult(path=str(out), format=EXPORT_FORMATS[suffix], frames=n + dropped, not_written=dropped,
+                        node=node, start_time=run.start_time, time_base=time_base_text(run.start_time))

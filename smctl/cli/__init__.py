@@ -1,14 +1,18 @@
 """Command line: parses arguments, calls the library, prints its results (exit 0 ok, 1 failed,
 2 bad input, 130 interrupted).
 
-The commands live in :mod:`smctl.cli.run` (run, validate), :mod:`~smctl.cli.compare`,
-:mod:`~smctl.cli.plot`, :mod:`~smctl.cli.sweep` and :mod:`~smctl.cli.can`; the tables they print in
-:mod:`smctl.cli.render`. This package is the only one whose modules import typer and rich for
-commands. Each command imports its library inside the command function, so that `smctl --help`
-loads none of them (numpy, mcap, python-can, cantools, matplotlib, pydantic ...).
+The commands live in :mod:`smctl.cli.specs` (experiments, init, schema), :mod:`smctl.cli.run` (run,
+validate), :mod:`~smctl.cli.runs`, :mod:`~smctl.cli.compare`, :mod:`~smctl.cli.plot`,
+:mod:`~smctl.cli.sweep` and :mod:`~smctl.cli.can`; the tables they print in :mod:`smctl.cli.render`,
+the progress bars of long work in :mod:`smctl.cli.progress`. This package is the only one whose
+modules import typer and rich for commands. Each command imports its library inside the command
+function, so that `smctl --help` loads none of them (numpy, mcap, python-can, cantools, matplotlib,
+pydantic ...).
 
 Bad input is a :class:`~smctl.errors.UserError` raised by the library; :func:`user_errors` turns
-it into ``error: <message>`` on stderr and exit 2, for every command.
+it into ``error: <message>`` on stderr and exit 2, for every command. A boolean option is a
+``--x/--no-x`` flag (:func:`flag`); ``--version``; shell completion (``--install-completion``,
+``--show-completion``).
 """
 
 from __future__ import annotations
@@ -23,8 +27,28 @@ import typer
 
 from smctl.errors import UserError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(no_args_is_help=True, pretty_exceptions_enable=False,
                   help="A lab for chattering-free sliding-mode drive firmware (Sabanovic, Jezernik, Wada).")
+
+
+def flag(default: bool, name: str, help: str):
+    """A boolean option as the flag pair ``--name/--no-name`` (no value: ``--name true`` is not a thing),
+    shown in the help as a flag, without a type."""
+    return typer.Option(default, f"--{name}/--no-{name}", help=help, metavar="")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from smctl import __version__
+
+        typer.echo(f"smctl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: bool = typer.Option(False, "--version", is_eager=True, callback=_version, metavar="",
+                                          help="Print smctl's version and exit.")):
+    pass
 
 
 def stderr(text: str) -> None:
@@ -95,6 +119,11 @@ def main():
     from smctl.cli._rich_help import import_rich_help
 
     import_rich_help()  # typer's help without the imports it does not use here (0.1 s of CPU)
+    if sys.stderr.isatty():  # long work (runs, sweeps, long reads) draws its progress there; never into a pipe
+        from smctl import _progress
+        from smctl.cli.progress import terminal_bar
+
+        _progress.set_sink(terminal_bar)
     try:
         app()
     except KeyboardInterrupt:
@@ -102,9 +131,11 @@ def main():
 
 
 # the command modules use the helpers above; they register in the order `smctl --help` lists them
-from smctl.cli import can, compare, plot, run, sweep  # noqa: E402
+from smctl.cli import can, compare, plot, run, runs, specs, sweep  # noqa: E402
 
+specs.register(app)
 run.register(app)
+runs.register(app)
 compare.register(app)
 plot.register(app)
 sweep.register(app)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import pathlib
 import sys
 from typing import List, Optional
@@ -11,13 +12,15 @@ from typing import List, Optional
 import typer
 
 from smctl.analysis.export_formats import EXPORT_FORMATS
-from smctl.cli import console, stderr, user_errors
+from smctl.cli import console, flag, stderr, user_errors
 from smctl.errors import UserError
 
 can_app = typer.Typer(name="can", no_args_is_help=True, add_completion=False,
                       help="CAN traffic of a run: list IDs, dump frames (candump -L), "
-                           "timing statistics, export to .log/.asc/.blf/.trc/.csv.")
+                           "timing statistics, export to " + "/".join(EXPORT_FORMATS) + ".")
 RUN_HELP = "run directory or its run.mcap (a file cut short by a crash is read up to the cut)"
+NODE_HELP = ("the node whose point of view sets the direction: its frames are Tx, the others Rx "
+             "(host or drive)")
 
 
 def _open(run):
@@ -38,6 +41,15 @@ def _table_console():
     return c
 
 
+def _same_file(a, b) -> bool:
+    """Whether two streams write to the same file (a terminal, or ``2>&1``)."""
+    try:
+        sa, sb = os.fstat(a.fileno()), os.fstat(b.fileno())
+    except (OSError, ValueError, AttributeError):  # no file descriptor (io.UnsupportedOperation is both)
+        return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
 def _print_json(obj) -> None:
     sys.stdout.write(json.dumps(obj, indent=2, allow_nan=False) + "\n")
     sys.stdout.flush()
@@ -46,7 +58,7 @@ def _print_json(obj) -> None:
 @can_app.command("list")
 def list_cmd(
     run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
-    as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
+    as_json: bool = flag(False, "json", "print JSON instead of a table"),
 ):
     """One row per CAN ID: name, sender, count, rate, period jitter, bytes, share of bus time."""
     with user_errors():
@@ -68,26 +80,35 @@ def dump_cmd(
                                             "decimal (41); repeatable", show_default=False),
     start: Optional[float] = typer.Option(None, "--start", help="from this log time (s, inclusive)"),
     end: Optional[float] = typer.Option(None, "--end", help="up to this log time (s, exclusive)"),
-    decode: bool = typer.Option(False, "--decode", help="add the DBC-decoded signals (with units) "
-                                "on a '# :: ' comment line after each frame"),
+    decode: bool = flag(False, "decode", "add each frame's DBC-decoded signals (with units) "
+                   "on a '# :: ' line after it, on stderr (stdout stays a log python-can reads; "
+                   "with 2>&1 or on a terminal they interleave)"),
+    node: str = typer.Option("host", "--node", help=NODE_HELP),
 ):
-    """Frames in candump -L log format (readable by can-utils and cantools decode)."""
+    """Frames in candump -L log format at absolute time (the run's start + the simulated time), with
+    their direction (readable by can-utils, python-can and cantools decode)."""
     with user_errors():
-        from smctl.analysis.can_traffic import dump_lines, parse_can_id, seconds_to_ns, write_lines
+        from smctl.analysis.can_traffic import (dump_decoded, dump_lines, parse_can_id, parse_node, seconds_to_ns,
+                                                write_lines, write_pairs)
 
         id_set = [parse_can_id(s) for s in ids] if ids else None
         t0 = seconds_to_ns(start, "--start")
         t1 = seconds_to_ns(end, "--end")
         if t0 is not None and t1 is not None and t1 <= t0:
             raise UserError(None, "--end", f"must be after --start ({end} <= {start})")
+        node = parse_node(node)
         r = _open(run)
-        write_lines(dump_lines(r, id_set, t0, t1, decode))
+        if decode:
+            err = None if _same_file(sys.stdout, sys.stderr) else sys.stderr
+            write_pairs(dump_decoded(r, id_set, t0, t1, node), sys.stdout, err)
+        else:
+            write_lines(dump_lines(r, id_set, t0, t1, node))
 
 
 @can_app.command("stats")
 def stats_cmd(
     run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
-    as_json: bool = typer.Option(False, "--json", help="print JSON (with the per-window series)"),
+    as_json: bool = flag(False, "json", "print JSON (with the per-window series)"),
     window_ms: float = typer.Option(10.0, "--window", help="bus-load window (ms)"),
 ):
     """Bus load per window, arbitration delays, worst-case latency per ID, errors, unknown IDs."""
@@ -109,19 +130,22 @@ def stats_cmd(
 def export_cmd(
     run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
     out: pathlib.Path = typer.Argument(..., help="output file; its suffix picks the format: "
-                                       + ", ".join(EXPORT_FORMATS), show_default=False, metavar="OUT"),
+                                       + ", ".join(f"{k} {v}" for k, v in EXPORT_FORMATS.items())
+                                       + " (.mf4 needs asammdf: pip install 'smctl[mf4]')",
+                                       show_default=False, metavar="OUT"),
+    node: str = typer.Option("host", "--node", help=NODE_HELP),
 ):
-    """Write the frames with python-can's writer for OUT's suffix (.log .asc .blf .trc .csv)."""
+    """Write the frames at absolute time (the run's start + the simulated time) with their direction, in the
+    format of OUT's suffix (""" + " ".join(EXPORT_FORMATS) + """)."""
     with user_errors():
-        from smctl.analysis.can_traffic import export
+        from smctl.analysis.can_traffic import check_export_path, export, parse_node
         from smctl.cli.render import export_line
 
-        suffix = out.suffix.lower()
-        if suffix not in EXPORT_FORMATS:  # before reading the run
-            raise UserError(out, None, f"unknown output format {suffix or '(no suffix)'!r}; "
-                                       f"supported: {', '.join(EXPORT_FORMATS)}")
-        res = export(_open(run), out)
+        check_export_path(out)  # before reading the run
+        node = parse_node(node)
+        res = export(_open(run), out, node)
         typer.echo(export_line(res))
+        typer.echo(f"{res.time_base}; Tx: the frames {res.node} sent")
 
 
 def register(app: typer.Typer) -> None:

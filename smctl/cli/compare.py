@@ -9,7 +9,7 @@ from typing import List, Optional
 
 import typer
 
-from smctl.cli import console, stderr, user_errors
+from smctl.cli import console, flag, stderr, user_errors
 from smctl.errors import UserError
 
 
@@ -20,7 +20,7 @@ def compare(
     abs_tol: Optional[float] = typer.Option(None, "--abs-tol", help="RUN_A RUN_B: absolute tolerance, in the signal's unit (default 0)"),
     rel_tol: Optional[float] = typer.Option(None, "--rel-tol", help="RUN_A RUN_B: relative tolerance, fraction of |A| (default 0)"),
     time_tol: Optional[float] = typer.Option(None, "--time-tol", help="RUN_A RUN_B: time tolerance, s (default 0)"),
-    as_json: bool = typer.Option(False, "--json", help="print one JSON document instead of a table"),
+    as_json: bool = flag(False, "json", "print one JSON document instead of a table"),
 ):
     """Compare the fixed-point law with its float shadow (one RUN), or two runs signal by signal.
 

@@ -141,8 +141,9 @@ def validate_report(spec, res):
         rows.append(("T", f"{c.T:g} s ({res.T_ns} ns), {res.n_ticks} ticks"))
         for i in range(2):
             rows.append((f"closed-loop poles {'xy'[i]}: tracking, force", f"{1 - c.T * c.d[i]:.6g}, {1 - c.T * c.d_force[i]:.6g}"))
-            rows.append((f"stable gain ratio r in {'xy'[i]} (tracking, force)",
+            rows.append((f"stable gain ratio r in {'xy'[i]} (tracking, force), sigma-only model (18)",
                          f"0 < r < {4 / (2 + c.T * c.d[i]):.4g}, 0 < r < {4 / (2 + c.T * c.d_force[i]):.4g}"))
+        rows += robust_rows(res)
         rows += _register_rows(res.axes[0].compiled, "")
     else:
         for ax_res, ax in zip(res.axes, spec.axes):
@@ -151,15 +152,47 @@ def validate_report(spec, res):
             rows.append((f"{p}law", f"{c.law} on {res.runs_on} (firmware runs {ax_res.firmware_law}, node {ax_res.node_id})"))
             rows.append((f"{p}T", f"{c.T:g} s ({res.T_ns} ns), {res.n_ticks} ticks"))
             rows.append((f"{p}nominal gain G*Bi", f"{ax_res.gain_nominal:.6g} (rad/s^2)/A"))
+            if ax_res.gain_true is not None and ax_res.gain_nominal:
+                rows.append((f"{p}plant gain at t = 0", f"{ax_res.gain_true:.6g} (rad/s^2)/A: ratio r = "
+                                                      f"{ax_res.gain_true / ax_res.gain_nominal:.4g} of the nominal"))
             if ax_res.pole is not None:
                 rows.append((f"{p}closed-loop pole 1 - T*d", f"{ax_res.pole:.6g} (|.| < 1: stable; 0 is dead-beat)"))
                 lo, hi = ax_res.robust_range
-                rows.append((f"{p}stable gain ratio r (true/nominal)", f"{lo:g} < r < {hi:.4g}"))
+                rows.append((f"{p}stable gain ratio r (true/nominal), sigma-only model (18)", f"{lo:g} < r < {hi:.4g}"))
+            if ax_res.robust_full is not None:
+                rows += _robust_rows(ax_res.robust_full, f"{p}stable gain ratio r, full sampled loop")
+            elif c.law == "sign":
+                rows.append((f"{p}stable gain ratio r, full sampled loop",
+                             "none: law (5) u = F sign(sigma) is not linear (no eigenvalues to take)"))
             rows += _register_rows(ax_res.compiled, p)
     rows.append(("CAN frames per second", f"{res.frames_per_s:g}"))
     rows.append(("bus load (worst-case stuffing)",
                  f"{100 * res.bus_load_worst:.1f} % of {spec.can.bitrate / 1000:g} kbit/s ({res.bus_bits_per_s_worst / 1000:.1f} kbit/s)"))
+    n = len(res.warnings)
+    rows.append(("warnings", f"{n}, on stderr (a warning does not fail validation)" if n else "none"))
     return rows
+
+
+def robust_rows(res):
+    """Rows of the work-space loops' robust ranges from the full sampled loop (smctl.resolve.robust)."""
+    rows = []
+    for rr in res.robust_workspace:
+        what = "contact-gain ratio" if rr.symbol == "rho" else "gain ratio"
+        rows += _robust_rows(rr, f"stable {what} {rr.symbol}, {rr.loop}, full sampled loop")
+    return rows
+
+
+def _robust_rows(rr, label):
+    """The range of one loop (``smctl.resolve.robust.RobustRange``) and the model it comes from."""
+    return [(label, f"{rr.text()} ({rr.symbol}: {rr.ratio}; spectral radius at {rr.symbol} = 1: {rr.radius_at_one:.4g})"),
+            (f"{label}: model", rr.model)]
+
+
+def print_warnings(console, res) -> None:
+    """The resolved spec's warnings, one line each (``warning: FILE: FIELD: ...``), on ``console``
+    (stderr): a run may go on, the exit code is not changed."""
+    for w in res.warnings:
+        console.print(w.text(res.file), markup=False, highlight=False, soft_wrap=True)
 
 
 def _register_rows(comp, p):
@@ -177,7 +210,8 @@ def _register_rows(comp, p):
 
 def print_valid(console, spec, res) -> None:
     """The table of `smctl validate` for an experiment spec."""
-    table = Table(title=f"{spec.name}: valid")
+    n = len(res.warnings)
+    table = Table(title=f"{spec.name}: valid" + (f", {n} warning{'s' if n > 1 else ''} (stderr)" if n else ""))
     table.add_column("quantity")
     table.add_column("value")
     for k, v in validate_report(spec, res):
@@ -379,4 +413,47 @@ def print_sweep_report(console, result) -> None:
         console.print(f"  {mark} {a['name']}: {a['detail']}", markup=False, highlight=False)
     console.print(f"sweep directory: {result.out_dir} ({', '.join(result.files)}, "
                   f"{sweep.point_dir_name(0)}..{sweep.point_dir_name(len(rows) - 1)}/); {result.wall_s:.1f} s",
+                  markup=False, highlight=False)
+
+
+# --------------------------------------------------------------------------- shipped specs, runs
+
+
+def print_experiments(console, specs, where) -> None:
+    """`smctl experiments`: the shipped specs (:func:`smctl.spec.shipped.shipped`) and their folder."""
+    table = Table(title="experiments that come with smctl", box=box.SIMPLE_HEAD)
+    for c in ("name", "kind", "description"):
+        table.add_column(c, overflow="fold")
+    for s in specs:
+        table.add_row(s.name, s.kind + (f" of {s.base}" if s.base else ""), s.description)
+    console.print(table)
+    console.print(f"in {where}; `smctl init NAME --from SPEC` writes a copy to edit", markup=False, highlight=False)
+
+
+#: the headline metrics of `smctl runs`, short (smctl.runlog.runs.HEADLINE has their names)
+_HEADLINE_LABELS = {"late_error_max": "late error", "control_hf_rms": "control HF", "fixed_float_max_lsb": "fixed-float",
+                    "force_error_settled": "force error", "control_tv_per_s": "control TV"}
+
+
+def print_run_list(console, runs, results, limit, spec=None) -> None:
+    """`smctl runs`: one row per run (:func:`smctl.runlog.runs.list_runs`), newest first."""
+    if not runs:
+        what = f"no runs of {spec}" if spec else "no runs"
+        console.print(f"{what} under {results}/ (smctl run writes results/<spec>/<UTC time>/)", markup=False,
+                      highlight=False)
+        return
+    shown = runs if not limit else runs[:limit]
+    table = Table(box=box.SIMPLE_HEAD)
+    for c in ("started (UTC)", "spec", "law", "status", "assertions", "headline metrics", "directory"):
+        table.add_column(c, overflow="fold")
+    for r in shown:
+        law = f"{r.law} on {r.controller}" if r.law and r.controller else (r.law or "")
+        held = f"{r.assertions[0]}/{r.assertions[1]}" if r.assertions else ""
+        heads = ", ".join(f"{_HEADLINE_LABELS.get(k, k)} {val(r.metrics, k)}" for k in r.metrics)
+        table.add_row(r.started.strftime("%Y-%m-%d %H:%M:%S"), r.spec, law, r.status, held, heads, str(r.dir))
+    console.print(table)
+    if len(shown) < len(runs):
+        console.print(f"  the newest {len(shown)} of {len(runs)} runs; --limit 0 lists them all", markup=False,
+                      highlight=False)
+    console.print("`latest` is the newest run wherever a RUN is taken; DIR/latest the newest under DIR",
                   markup=False, highlight=False)

@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from smctl.cli import console, ctrl_c_interrupts, user_errors
+from smctl.cli import console, ctrl_c_interrupts, flag, user_errors
 from smctl.errors import UserError
 
 
@@ -44,12 +44,14 @@ def validate(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAM
             print_valid_sweep(console(), load_sweep(spec, runs_on), spec)
             return
         # what smctl.experiment.prepare does, without importing the run (numpy, the simulation)
-        from smctl.cli.render import print_valid
+        from smctl.cli.render import print_valid, print_warnings
         from smctl.resolve import resolve
         from smctl.spec.experiment import load_spec
 
         s, _text = load_spec(spec)
-        print_valid(console(), s, resolve(s, spec, runs_on))
+        res = resolve(s, spec, runs_on)
+        print_valid(console(), s, res)
+        print_warnings(console(err=True), res)  # (stderr; valid all the same: exit 0)
 
 
 def _log_writer() -> str:
@@ -77,7 +79,7 @@ def _remove_empty_run_dir(run_dir, out_dir) -> None:
 def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
         out_dir: Optional[pathlib.Path] = typer.Option(None, "--out", help="run directory (default results/<spec>/<UTC time>/)"),
         controller: Optional[ControllerChoice] = typer.Option(None, help="which law drives the plant (overrides controller.runs_on)"),
-        plot: bool = typer.Option(False, "--plot", help="also write plot.png beside run.mcap"),
+        plot: bool = flag(False, "plot", "also write plot.png beside run.mcap"),
         interface: Optional[str] = typer.Option(None, help="python-can interface (overrides can.interface; default virtual)"),
         channel: Optional[str] = typer.Option(None, help="python-can channel (overrides can.channel)")):
     """Run an experiment: CAN-connected simulated drive, fixed-point law with a float shadow, MCAP log.
@@ -113,6 +115,9 @@ def _execute(spec, out_dir, runs_on, plot, interface, channel):
                                       f"duration:): run it with `smctl sweep {spec}`")
     writer = _log_writer()
     s, text, res = prepare(spec, runs_on)
+    from smctl.cli.render import print_warnings
+
+    print_warnings(console(err=True), res)  # before the run (stderr; the run's outcome decides the exit code)
     if interface is not None:
         from smctl.spec.experiment import check_interface
 

@@ -1,8 +1,10 @@
 """Resolution of the joint-space controller kind: one drive per joint, law (5), (17) or (42) each.
 
-Per axis: the nominal gain, the closed-loop pole and robust range of (42), the checks a law needs,
-and the firmware's integer registers from the parameter compiler; then the traffic of one Setpoint
-per drive and cycle, Feedback and CtrlState per drive per telemetry cycle, a heartbeat per drive.
+Per axis: the nominal gain, the closed-loop pole, the robust range of the gain ratio (the sigma-only
+model's and the full sampled loop's, :mod:`smctl.resolve.robust`) and a warning when the plant's true
+gain lies outside it, the checks a law needs, and the firmware's integer registers from the parameter
+compiler; then the traffic of one Setpoint per drive and cycle, Feedback and CtrlState per drive per
+telemetry cycle, a heartbeat per drive.
 """
 
 from __future__ import annotations
@@ -13,8 +15,9 @@ from firmware_model.params import CompileError, Design, compile_design
 from smctl.bus.bits import worst_case_bits
 from smctl.errors import UserError
 from smctl import plants
+from smctl.resolve import robust
 from smctl.resolve.reference import check_reference_range
-from smctl.resolve.resolved import AxisResolved, Resolved
+from smctl.resolve.resolved import AxisResolved, Resolved, SpecWarning
 from smctl.resolve.timing import NS, check_cycle, grid, traffic
 from smctl.runlog.contract import POS_LSB
 from smctl.spec.experiment import Spec
@@ -38,7 +41,7 @@ def _resolve_axis(spec, file, i, ax, runs_on, T_ns, default_gain, prefix):
         raise UserError(file, f"{prefix}controller.T", f"expected the same T on every axis ({T_ns / NS:g} s), got {c.T}")
     gain_nominal = c.nominal_gain or default_gain
     pole = None
-    robust = None
+    robust_sigma = None
     if c.law in ("eq17", "eq42"):
         if c.d is None:
             raise UserError(file, f"{prefix}controller.d", f"expected the Lyapunov decay d (1/s) for law {c.law}")
@@ -50,7 +53,7 @@ def _resolve_axis(spec, file, i, ax, runs_on, T_ns, default_gain, prefix):
                 f"got d = {c.d:g} with T = {c.T:g} s, pole {pole:g}",
             )
         # sigma(k+1) = (2 - r(1+Td)) sigma(k) - (1-r) sigma(k-1): stable for 0 < r < 4/(2+Td)
-        robust = (0.0, 4.0 / (2.0 + c.T * c.d))
+        robust_sigma = robust.sigma_only_range(c.T, c.d)
     if c.law == "eq17" and runs_on == "fixed":
         raise UserError(
             file, f"{prefix}controller.runs_on",
@@ -74,8 +77,62 @@ def _resolve_axis(spec, file, i, ax, runs_on, T_ns, default_gain, prefix):
     except CompileError as exc:
         fld = exc.field if exc.field.startswith(("sensors", "actuator")) else prefix + exc.field
         raise UserError(file, fld, str(exc)) from None
+    full = None
+    if c.law in ("eq17", "eq42"):
+        full = robust.joint_range(c.law, c.T, c.C, c.d, gain_nominal, c.derivative, c.base,
+                                  f"axis {i}" if prefix else "axis 0")
     return AxisResolved(index=i, node_id=spec.can.node_id + i, law=c.law, gain_nominal=gain_nominal, pole=pole,
-                        robust_range=robust, compiled=compiled, firmware_law=fw_law)
+                        robust_range=robust_sigma, compiled=compiled, firmware_law=fw_law, robust_full=full)
+
+
+def true_gains(spec: Spec):
+    """The plant's true G*Bi per axis at t = 0 and after each scheduled mass change (an arm's
+    ``KT_j (M^-1)_jj`` at the initial pose with the masses then): ``[(label, field, [gain per axis])]``."""
+    out = [("", "plant.gain" if spec.plant.kind == "second_order" else None, plants.nominal_gains(spec))]
+    changes = sorted(getattr(spec.plant, "mass_changes", None) or [], key=lambda m: m.time)
+    if changes:
+        later = spec.model_copy(deep=True)
+        for j, ch in enumerate(changes):
+            if 0 <= ch.link < len(later.plant.links):
+                later.plant.links[ch.link].mass = ch.mass
+                out.append((f"after the mass change at {ch.time:g} s (link {ch.link}: {ch.mass:g} kg, at the "
+                            "initial pose)", f"plant.mass_changes.{j}", plants.nominal_gains(later)))
+    return out
+
+
+def gain_warnings(spec: Spec, axes, prefix_of) -> list:
+    """A warning per axis and plant state whose true/nominal gain ratio the full loop does not keep
+    stable (or whose nominal loop, r = 1, is unstable already)."""
+    warnings = []
+    states = true_gains(spec)
+    for ax in axes:
+        full = ax.robust_full
+        if full is None:
+            continue
+        c = spec.axes[ax.index].controller
+        p = prefix_of(ax.index)
+        loop, _model = robust.joint_loop(c.law, c.T, c.C, c.d, ax.gain_nominal, c.derivative, c.base)
+        nominal_field = f"{p}controller.nominal_gain" if c.nominal_gain else "the plant's own gain (default)"
+        if not full.contains_one:
+            warnings.append(SpecWarning(
+                f"{p}controller", f"the nominal loop itself (r = 1) is unstable: spectral radius {full.radius_at_one:.4g} "
+                f"of the full sampled loop ({full.model}); {full.text()}"))
+            continue
+        for label, fld, gains in states:
+            ratio = gains[ax.index] / ax.gain_nominal
+            if abs(ratio - 1.0) < 1e-12:
+                continue
+            radius = loop.radius(ratio)
+            if radius < 1.0:
+                continue
+            where = f" {label}" if label else ""
+            warnings.append(SpecWarning(
+                fld or f"{p}controller.nominal_gain", f"{'axis %d: ' % ax.index if len(axes) > 1 else ''}the plant's gain{where} "
+                f"{gains[ax.index]:.6g} (rad/s^2)/A against the nominal {ax.gain_nominal:.6g} ({nominal_field}) is a "
+                f"ratio r = {ratio:.4g}, outside the robust range {full.text()} of the full sampled loop "
+                f"(spectral radius {radius:.4g} at that r): the linear loop grows; expect divergence or a limit "
+                f"cycle at the current limit"))
+    return warnings
 
 
 def resolve_joint(spec: Spec, file, runs_on: str | None = None) -> Resolved:
@@ -97,14 +154,16 @@ def resolve_joint(spec: Spec, file, runs_on: str | None = None) -> Resolved:
             raise UserError(file, f"{prefix}reference.time", f"expected a start time before the end of the run ({spec.duration} s)")
         check_reference_range(file, f"{prefix}reference", ax.reference, POS_LSB, "rad")
         axes.append(_resolve_axis(spec, file, i, ax, runs_on, g.T_ns, gains[i], prefix))
+        axes[-1].gain_true = gains[i]  # (the plant kind's default nominal is its true gain at t = 0)
 
     # bus load, worst-case stuffing (Davis et al.): per host cycle plus heartbeats
     frames = cycle_frames(len(axes), spec.can.telemetry_divider)
     cycle_bits = sum(worst_case_bits(n) * k for _, n, k in frames)
     check_cycle(spec, file, g.host_ns, g.bit_ns, len(axes), P.FMT_SETPOINT.size, 1, P.FMT_FEEDBACK.size, 2)
     bits_per_s, frames_per_s, load = traffic(spec, file, g, cycle_bits, sum(k for _, _, k in frames), len(axes))
+    warnings = gain_warnings(spec, axes, lambda i: "" if single else f"axes.{i}.")
     return Resolved(
         spec=spec, file=str(file), runs_on=runs_on, T_ns=g.T_ns, n_ticks=g.n_ticks, host_ns=g.host_ns,
         bit_ns=g.bit_ns, hb_ns=g.hb_ns, axes=axes, bus_bits_per_s_worst=bits_per_s, bus_load_worst=load,
-        frames_per_s=frames_per_s,
+        frames_per_s=frames_per_s, warnings=warnings,
     )

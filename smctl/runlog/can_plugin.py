@@ -11,19 +11,26 @@ suffix is lower-cased and keeps its dot).  So, once the package is installed::
     can.LogReader("run.mcap")        # -> McapReader
     can.Logger("capture.mcap")       # -> McapWriter
 
-:class:`McapReader` yields one :class:`can.Message` per ``/can/frames`` message:
-``timestamp`` = log time in seconds (simulated time since the run start),
-``channel`` "can0" (or the ``channel`` keyword), id / flags / dlc / data from the
-record.  A log cut short by a crash is read up to its last complete chunk and a
-warning saying so goes to the ``smctl.runlog.can_plugin`` logger.
+:class:`McapReader` yields one :class:`can.Message` per ``/can/frames`` message, as a
+logger on the bus would have recorded it: ``timestamp`` = the run's wall-clock start
+(metadata ``smctl.run`` -> ``start_time``) + the log time (simulated time since the
+run start), in seconds since 1970; ``is_rx`` False for the frames the chosen node sent
+(``node`` keyword, default "host"), True for the others; ``channel`` "can0" (or the
+``channel`` keyword), id / flags / dlc / data from the record.  A log without the
+start (written before it was recorded) counts from 0 (1970) and a warning says so;
+so does a log cut short by a crash, read up to its last complete chunk (warnings go
+to the ``smctl.runlog.can_plugin`` logger).
 
 :class:`McapWriter` writes received messages to ``/can/frames`` with the
 contract's ``smctl.CanFrame`` schema (docs/mcap-layout.md): ``sender``
-"unknown", ``bits`` computed with :func:`smctl.bus.bits.frame_bit_length` for
+"host" for a message the logging bus sent (``is_rx`` False), else "unknown"
+(so the reader's default node gives the same directions back), ``bits`` computed
+with :func:`smctl.bus.bits.frame_bit_length` for
 classic data/remote frames (0 for error frames and frames longer than 8 bytes),
 ``wait_ns`` 0 (the waiting time is not in a received message).  Log time is
 ``round(timestamp * 1e9)`` (a negative or missing timestamp is written as the
-previous message's time).  The bit time is not in a received message either:
+previous message's time): the messages' own time, so such a log has no ``smctl.run``
+start and its reader adds nothing.  The bit time is not in a received message either:
 pass ``bitrate=`` to record it (metadata ``smctl.can``: ``bitrate``,
 ``bit_ns``), otherwise bus-time figures of ``smctl can list/stats`` stay unknown.
 
@@ -35,20 +42,24 @@ from __future__ import annotations
 
 import logging
 import os
-from typing import Any, Iterator, Optional
+from typing import Any, Iterator, Optional, Tuple
 
 from can.io.generic import MessageReader, MessageWriter
 from can.message import Message
 
-from smctl.runlog.contract import FRAMES_TOPIC, RUN_METADATA
+from smctl.runlog.contract import CAN_METADATA, FRAMES_TOPIC, RUN_METADATA
 from smctl.runlog.logger import McapLogger
 from smctl.runlog.mcap.reader import RunLogError, open_run
 
-__all__ = ["McapReader", "McapWriter", "FRAMES_TOPIC", "frame_message", "bit_ns_of"]
+__all__ = ["McapReader", "McapWriter", "FRAMES_TOPIC", "NODES", "frame_message", "bit_ns_of", "start_of",
+           "check_node"]
 
 log = logging.getLogger("smctl.runlog.can_plugin")
 
 DEFAULT_CHANNEL = "can0"
+#: the bus nodes a run's frames name as their ``sender`` (smctl.sim.runio opens the bus with these)
+NODES = ("host", "drive")
+DEFAULT_NODE = "host"
 
 
 def _path_of(file) -> str:
@@ -62,20 +73,58 @@ def _path_of(file) -> str:
     )
 
 
-def frame_message(t_ns: int, m: dict, channel: Any = DEFAULT_CHANNEL) -> Message:
-    """The :class:`can.Message` of one ``/can/frames`` record logged at ``t_ns``."""
+def frame_message(t_ns: int, m: dict, channel: Any = DEFAULT_CHANNEL, start_ns: int = 0,
+                  node: str = DEFAULT_NODE) -> Message:
+    """The :class:`can.Message` of one ``/can/frames`` record logged at ``t_ns``: at ``start_ns + t_ns``
+    (ns since 1970), sent (``is_rx`` False) when ``node`` is its sender."""
     data = m.get("data") or ()
     return Message(
-        timestamp=t_ns / 1e9,
+        timestamp=(start_ns + t_ns) / 1e9,
         arbitration_id=m.get("id", 0),
         is_extended_id=bool(m.get("is_extended", False)),
         is_remote_frame=bool(m.get("is_remote", False)),
         is_error_frame=bool(m.get("is_error", False)),
+        is_rx=m.get("sender") != node,
         dlc=m.get("dlc", len(data)),
         data=bytes(data),
         channel=channel,
         check=False,
     )
+
+
+def check_node(node: str) -> str:
+    """``node`` if it is one of :data:`NODES`; ValueError otherwise."""
+    if node not in NODES:
+        raise ValueError(f"expected one of {', '.join(NODES)} (the node whose frames are Tx), got {node!r}")
+    return node
+
+
+def start_of(metadata: dict) -> Tuple[int, Optional[str], Optional[str]]:
+    """``(start_ns, start_time, note)``: the wall-clock time of log time 0 in ns since 1970 and as recorded
+    (``smctl.run`` -> ``start_time``, ISO 8601 UTC), and a note for the user when it is not known.
+
+    A log written by :class:`McapWriter` (metadata ``smctl.can``, no ``smctl.run``) logs the messages'
+    own timestamps: 0, no note. Any other log without a valid start (a run logged before the start was
+    recorded): 0 (1970-01-01) and a note saying so.
+    """
+    import datetime as dt
+
+    run = metadata.get(RUN_METADATA)
+    text = (run or {}).get("start_time")
+    if text is None and run is None and CAN_METADATA in metadata:
+        return 0, None, None
+    if text is not None:
+        try:
+            d = dt.datetime.fromisoformat(str(text).replace("Z", "+00:00"))
+            if d.utcoffset() is not None:
+                us = (d - dt.datetime(1970, 1, 1, tzinfo=dt.timezone.utc)) // dt.timedelta(microseconds=1)
+                return us * 1000, str(text), None
+        except ValueError:
+            pass
+        why = f"metadata {RUN_METADATA} start_time {text!r} is not an ISO 8601 time with a time zone"
+    else:
+        why = f"no run start in the metadata ({RUN_METADATA} start_time: a log written before it was recorded)"
+    return 0, None, f"{why}; frame times are log times since 1970-01-01 00:00:00 UTC"
 
 
 def bit_ns_of(metadata: dict) -> Optional[int]:
@@ -105,15 +154,20 @@ class McapReader(MessageReader):
 
     :param file: the ``.mcap`` file (or a run directory containing ``run.mcap``)
     :param channel: the ``channel`` given to every message (default "can0")
-    :raises ValueError: the file is missing or not an MCAP file (message names it)
+    :param node: the node whose frames are sent (``is_rx`` False): "host" (default) or "drive"
+    :raises ValueError: the file is missing or not an MCAP file (message names it), or an unknown node
     """
 
-    def __init__(self, file, channel: Any = DEFAULT_CHANNEL, **kwargs: Any) -> None:
+    def __init__(self, file, channel: Any = DEFAULT_CHANNEL, node: str = DEFAULT_NODE, **kwargs: Any) -> None:
         path = _path_of(file)
+        self.node = check_node(node)
         try:
             self._log = open_run(path)
+            self.start_ns, self.start_time, note = start_of(self._log.metadata())
         except RunLogError as exc:
             raise ValueError(str(exc)) from None
+        if note:
+            log.warning("%s: %s", self._log.path, note)
         self.channel = channel
         self.truncated = self._log.truncated
         self.truncated_at = self._log.truncated_at
@@ -124,9 +178,9 @@ class McapReader(MessageReader):
             )
 
     def __iter__(self) -> Iterator[Message]:
-        channel = self.channel
+        channel, start, node = self.channel, self.start_ns, self.node
         for _topic, t, m in self._log.messages(FRAMES_TOPIC):
-            yield frame_message(t, m, channel)
+            yield frame_message(t, m, channel, start, node)
 
     def stop(self) -> None:  # nothing is kept open between reads
         pass
@@ -161,7 +215,7 @@ class McapWriter(MessageWriter):
                 raise ValueError(f"bitrate must be positive, got {bitrate}")
             meta["bitrate"] = str(bitrate)
             meta["bit_ns"] = str(1_000_000_000 // bitrate)
-        self._logger.metadata("smctl.can", meta)
+        self._logger.metadata(CAN_METADATA, meta)
         self._last_ns = 0
         self.count = 0
 
@@ -186,7 +240,8 @@ class McapWriter(MessageWriter):
         self._logger.log(self._channel, t, {
             "timestamp": {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000},
             "id": msg.arbitration_id, "is_extended": is_ext, "is_remote": is_remote,
-            "is_error": is_error, "dlc": msg.dlc, "data": list(data), "sender": "unknown",
+            "is_error": is_error, "dlc": msg.dlc, "data": list(data),
+            "sender": DEFAULT_NODE if msg.is_rx is False else "unknown",
             "bits": bits, "wait_ns": 0,
         })
         self.count += 1

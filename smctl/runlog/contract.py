@@ -122,6 +122,7 @@ RUN_KEYS = (
     "q_formats",  # JSON
     "lsb",  # JSON: the LSB of every raw quantity in the log
     "t0_ns",  # the experiment's t = 0 in log time
+    "start_time",  # the run's wall-clock start, UTC, ISO 8601 (2024-05-01T12:00:00.000000Z): log time 0
     "sync_phase_ns",  # how early each host cycle opens before its tick
     "controller",  # which law drives the plant: fixed or float
     "firmware_law",

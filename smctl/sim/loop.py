@@ -18,11 +18,11 @@ message has ``log_time`` = sim ns since the run start and a field ``t`` = experi
 from __future__ import annotations
 
 import json
-import sys
 import time
 from dataclasses import dataclass, field
 
 from smctl.runlog import contract as L
+from smctl import _progress
 from smctl._signals import sigint_held, sigint_ignored
 from smctl.sim import controllers, fastpath
 from smctl.sim.firmware import backend
@@ -41,24 +41,21 @@ class RunResult:
 
 
 class _Progress:
-    def __init__(self, total, enabled):
-        self.enabled = enabled
-        self.total = total
-        self._bar = None
-        if enabled:
-            from rich.progress import Progress
+    """The run's progress, in ticks (:mod:`smctl._progress`): a bar where the command line draws one (on
+    a terminal) for a run expected to take more than a few seconds, whatever its number of ticks;
+    ``enabled=False``: never. ``poll`` (the controller's ``ticks_done``) tells the bar how far the run
+    is between the loop's own reports, which come every 16384 ticks only."""
 
-            self._bar = Progress(transient=True)
-            self._bar.start()
-            self._task = self._bar.add_task("simulating", total=total)
+    def __init__(self, total, enabled, label="simulating", poll=None):
+        self._task = None if enabled is False else _progress.task(label, total, "ticks", poll)
 
     def update(self, k):
-        if self._bar is not None:
-            self._bar.update(self._task, completed=k)
+        if self._task is not None:
+            self._task.update(k)
 
     def stop(self):
-        if self._bar is not None:
-            self._bar.stop()
+        if self._task is not None:
+            self._task.close()
 
 
 def run(res, mcap_path, spec_text: str, progress: bool | None = None, writer: str = "auto",
@@ -134,7 +131,7 @@ def _run(res, io, spec_text, progress, wall0, fw, parts) -> RunResult:
     T = T_ns / 1e9
     pump = EventPump(bus, host, t0, phase_ns, res.host_ns, ctl.set_now)
     busy0, frames0 = bus.busy_ns, io.frames
-    prog = _Progress(n, progress if progress is not None else (sys.stderr.isatty() and n >= 200_000))
+    prog = _Progress(n, progress, f"simulating {spec.name}", ctl.ticks_done)
     loop = fastpath.select(ctl) or ticks
     status, stop_k, message = "ok", n, ""
     try:

@@ -101,6 +101,10 @@ class RunIO:
         return -(-(cfg_end + phase_ns) // host_ns) * host_ns, phase_ns
 
     def base_metadata(self, res, spec, spec_text, t0, phase_ns, n_axes):
+        from datetime import datetime, timezone
+
+        from smctl.spec.experiment import start_time_text
+
         return {
             "spec": spec_text,
             "spec_resolved": spec.model_dump_json(),
@@ -109,6 +113,7 @@ class RunIO:
             "q_formats": json.dumps(res.compiled.formats),
             "lsb": json.dumps(res.compiled.lsb),
             "t0_ns": str(t0),
+            "start_time": spec.log.start_time or start_time_text(datetime.now(timezone.utc)),
             "sync_phase_ns": str(phase_ns),
             "controller": res.runs_on,
             "firmware_law": res.firmware_law,

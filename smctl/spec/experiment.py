@@ -161,7 +161,12 @@ class CanSpec(_Strict):
 
 
 def check_interface(name):
-    """``name`` if python-can knows an interface of that name; else ValueError saying which it knows."""
+    """``name`` if python-can knows an interface of that name; else ValueError saying which it knows.
+
+    The in-process ``virtual`` bus (the default) is one of python-can's own, checked without importing
+    python-can: with asammdf installed, ``import can`` also imports asammdf, pandas and numpy (0.7 s)."""
+    if name == "virtual":
+        return name
     from can.interfaces import VALID_INTERFACES
 
     if name not in VALID_INTERFACES:
@@ -173,6 +178,31 @@ class LogSpec(_Strict):
     decimation: int = Field(1, ge=1, description="log the axis signals every Nth control tick")
     chunk_size: int = Field(65536, ge=1024, description="bytes, MCAP chunk size (a crash loses at most one chunk)")
     decode: bool = Field(True, description="also log every frame decoded with the DBC on /can/decoded/<Message>")
+    start_time: Optional[str] = Field(
+        None, description="UTC wall-clock time of log time 0, ISO 8601 with a time zone (2024-05-01T12:00:00Z): "
+        "fixes the absolute time of exported frames (metadata smctl.run start_time); default: when the run starts")
+
+    @field_validator("start_time", mode="before")
+    @classmethod
+    def _iso_start(cls, v):
+        return None if v is None else start_time_text(v)
+
+
+def start_time_text(value) -> str:
+    """A wall-clock time as a log records it (``2024-05-01T12:00:00.000000Z``: UTC, microseconds), from an
+    aware :class:`datetime.datetime` or ISO 8601 text with a time zone; ValueError saying what was expected."""
+    import datetime as dt
+
+    d = value
+    if isinstance(value, str):
+        try:
+            d = dt.datetime.fromisoformat(value.strip())
+        except ValueError:
+            d = None
+    if not isinstance(d, dt.datetime) or d.utcoffset() is None or d < dt.datetime(1970, 1, 2, tzinfo=dt.timezone.utc):
+        raise ValueError(f"expected an ISO 8601 date and time with a time zone, after 1970 (e.g. "
+                         f"2024-05-01T12:00:00Z or 2024-05-01T14:00:00+02:00), got {value!r}")
+    return d.astimezone(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
 class MetricsSpec(_Strict):
@@ -301,10 +331,61 @@ def _loc(loc) -> str:
     return ".".join(str(x) for x in parts) if parts else "(top level)"
 
 
-def _explain(err: dict) -> str:
+def _models_at(model, loc) -> list:
+    """The models whose fields the keys at ``loc`` (a pydantic error's path, below ``model``) are: through
+    sections, optional sections, lists and pairs of them, and a tagged union by its tag."""
+    import typing
+
+    def members(ann):
+        origin = typing.get_origin(ann)
+        if origin is Annotated:
+            return members(typing.get_args(ann)[0])
+        if origin is Union or origin in (list, tuple):
+            return [m for a in typing.get_args(ann) if a is not type(None) for m in members(a)]
+        return [ann]
+
+    current = [model]
+    for key in loc:
+        if isinstance(key, int):  # a list item: the same models
+            continue
+        step = []
+        for m in current:
+            f = m.model_fields.get(key) if isinstance(m, type) and issubclass(m, BaseModel) else None
+            if f is not None:
+                step += [a for a in members(f.annotation) if isinstance(a, type) and issubclass(a, BaseModel)]
+            else:  # a tag of a tagged union (plant: arm): the member with that kind
+                step += [m] if getattr(m.model_fields.get("kind"), "default", None) == key or \
+                    key in typing.get_args(getattr(m.model_fields.get("kind"), "annotation", None)) else []
+        current = step or current
+    return current
+
+
+def _unknown_key(err: dict, model) -> str:
+    """An unknown key: the nearest key of that section ("did you mean ...?", by difflib, case aside), or
+    the keys there are."""
+    import difflib
+
+    text = "unknown key (not in the schema)"
+    loc = err.get("loc") or ()
+    if model is None or not loc or not isinstance(loc[-1], str):
+        return text
+    names = list(dict.fromkeys(n for m in _models_at(model, loc[:-1]) for n in m.model_fields))
+    if not names:
+        return text
+    by_lower = {n.lower(): n for n in names}
+    close = difflib.get_close_matches(loc[-1], names, n=1, cutoff=0.6) or \
+        [by_lower[c] for c in difflib.get_close_matches(loc[-1].lower(), list(by_lower), n=1, cutoff=0.6)]
+    if close:
+        return f"{text}; did you mean '{close[0]}'?"
+    return f"{text}; expected one of: {', '.join(names)}"
+
+
+def _explain(err: dict, model=None) -> str:
+    """What a pydantic error means, in the words of a spec error (after ``FILE: FIELD: ``); ``model``, the
+    model validated, lets an unknown key be matched against the keys of its section."""
     kind = err.get("type", "")
     if kind == "extra_forbidden":
-        return "unknown key (not in the schema)"
+        return _unknown_key(err, model)
     if kind == "missing":
         return "required field is missing"
     msg = err.get("msg", "invalid value")
@@ -325,7 +406,7 @@ def parse_spec(data, file) -> Spec:
         errs = exc.errors()
         first = errs[0]
         more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
-        raise UserError(file, _loc(first["loc"]), _explain(first) + more) from None
+        raise UserError(file, _loc(first["loc"]), _explain(first, Spec) + more) from None
     if spec.plant.kind != "arm":  # a one-axis plant (second_order, and any other kind but the arm)
         kind = spec.plant.kind
         if spec.workspace is not None:

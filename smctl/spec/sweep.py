@@ -391,7 +391,7 @@ def _values(raw, sweep: SweepFile, seed, name, file, where):
         except ValidationError as exc:
             e = exc.errors()[0]
             sub = _loc(e["loc"])
-            raise UserError(file, f"{where}.{sub}" if e["loc"] else where, _explain(e)) from None
+            raise UserError(file, f"{where}.{sub}" if e["loc"] else where, _explain(e, cls)) from None
         if isinstance(spec, RangeValues):
             if spec.num == 1:
                 return [spec.start]

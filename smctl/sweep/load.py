@@ -87,7 +87,7 @@ def load_sweep(path, controller=None) -> Sweep:
     except ValidationError as exc:
         errs = exc.errors()
         more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
-        raise UserError(path, _loc(errs[0]["loc"]), _explain(errs[0]) + more) from None
+        raise UserError(path, _loc(errs[0]["loc"]), _explain(errs[0], SweepFile) + more) from None
     if controller is not None:
         sw.controller = controller
 

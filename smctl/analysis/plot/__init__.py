@@ -42,6 +42,7 @@ from smctl.analysis.plot.layout import layout_of, title
 from smctl.analysis.plot.signals import figure as signals_figure
 from smctl.analysis.run import Run, load_run, split_signals
 from smctl.errors import UserError
+from smctl.runlog.runs import resolve_run
 
 __all__ = ["plot_run", "default_output", "layout_of", "LAYOUTS"]
 
@@ -51,8 +52,8 @@ _FIGURES = {"fig1": fig1.figure, "fig3": fig3.figure, "fig4": fig4.figure}  # th
 
 
 def default_output(run) -> pathlib.Path:
-    """``<run dir>/plot.png`` for a run directory or its ``run.mcap``."""
-    p = pathlib.Path(run)
+    """``<run dir>/plot.png`` for a run directory or its ``run.mcap`` (or ``latest``: the newest run's)."""
+    p = resolve_run(run)
     return (p if p.is_dir() else p.parent) / "plot.png"
 
 

@@ -23,11 +23,13 @@ from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple, Union
 
 from mcap.reader import SeekingReader
 
+from smctl import _progress
 from smctl.runlog.contract import RUN_FILE_NAME
 from smctl.runlog.mcap._json import iter_loads
 from smctl.runlog.mcap._records import PARSERS
 from smctl.runlog.mcap.chunks import chunk_records, parse_records, read_exact
 from smctl.runlog.mcap.errors import RunLogError
+from smctl.runlog.runs import resolve_run
 from smctl.runlog.mcap.format import (
     FOOTER_LEN,
     MAGIC,
@@ -410,7 +412,8 @@ class RunLog:
             f = open(self.path, "rb")
         except OSError as exc:
             raise RunLogError(f"{self.path}: cannot read run log: {exc}") from None
-        with f:
+        done = 0  # bytes, for the progress of a long read (smctl._progress: a bar on the command line's terminal)
+        with f, _progress.task(f"reading {self.path.name}", sum(b.length for b in blocks), "bytes") as prog:
             for group in groups:
                 if len(group) == 1:
                     msgs, ordered = self._load_block(f, group[0], topic_of, t0, t1)
@@ -421,6 +424,9 @@ class RunLog:
                     for b in sorted(group, key=lambda b: b.offset):
                         msgs.extend(self._load_block(f, b, topic_of, t0, t1)[0])
                     msgs.sort(key=_log_time)
+                for b in group:
+                    done += b.length
+                prog.update(done)
                 yield msgs
 
     def _load_block(self, f, b: _Block, topic_of, t0, t1):
@@ -446,8 +452,9 @@ def _log_time(m):
 
 
 def open_run(path) -> RunLog:
-    """Open a run log: a run directory containing ``run.mcap``, or the .mcap file."""
-    p = pathlib.Path(path)
+    """Open a run log: a run directory containing ``run.mcap``, or the .mcap file; ``latest`` or
+    ``DIR/latest`` for the newest run (:func:`smctl.runlog.runs.resolve_run`)."""
+    p = resolve_run(path)
     if p.is_dir():
         candidate = p / RUN_FILE_NAME
         if not candidate.is_file():
