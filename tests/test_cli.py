@@ -103,7 +103,8 @@ def test_validate_prints_derived_quantities(tmp_path, monkeypatch):
     assert not (tmp_path / "results").exists()
 
 
-@pytest.mark.parametrize("name", ["fig1a_sign_1us", "fig1b_sign_1ms", "fig1c_eq17", "fig1c_eq42"])
+@pytest.mark.parametrize("name", [pytest.param("fig1a_sign_1us", marks=pytest.mark.slow), "fig1b_sign_1ms", "fig1c_eq17",
+                                  "fig1c_eq42"])
 def test_fig1_experiment_meets_its_assertions(name, tmp_path):
     out = tmp_path / "run"
     r = runner.invoke(app, ["run", str(EXP / f"{name}.yaml"), "--out", str(out)], terminal_width=200)
@@ -150,6 +151,7 @@ def test_run_never_overwrites_and_is_deterministic(tmp_path, monkeypatch):
     assert a == b
 
 
+@pytest.mark.slow
 def test_ctrl_c_finishes_the_file_and_exits_130(tmp_path):
     data = yaml.safe_load((EXP / "fig1a_sign_1us.yaml").read_text())
     data["duration"] = 20.0  # long enough to be interrupted
@@ -204,6 +206,7 @@ def _assert_cut_after_whole_chunks(out, mcap):
     assert {"/axis0/plant", "/axis0/fixed", "/can/frames"} <= {m[0] for m in msgs}
 
 
+@pytest.mark.slow
 def test_sigkill_of_an_inline_run_loses_at_most_the_open_chunk(tmp_path):
     """The log in the run's own process (SMCTL_LOG_WRITER=inline, as sweep points write it)."""
     p, out, mcap = _start_long_run(tmp_path, writer="inline")
@@ -212,6 +215,7 @@ def test_sigkill_of_an_inline_run_loses_at_most_the_open_chunk(tmp_path):
     _assert_cut_after_whole_chunks(out, mcap)
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_run_leaves_the_log_finished_by_its_writer(tmp_path):
     """The log writer process (smctl.runlog.writer_process) outlives a SIGKILLed run: it applies what it was handed
     and finishes the file (summary, footer), so nothing is cut off."""
@@ -231,6 +235,7 @@ def test_sigkill_of_the_run_leaves_the_log_finished_by_its_writer(tmp_path):
     assert not (out / "summary.json").exists()  # the run itself did not finish
 
 
+@pytest.mark.slow
 def test_sigkill_of_run_and_writer_loses_at_most_the_open_chunk(tmp_path):
     """Both processes killed (the process group): the file holds whole chunks up to at most one
     chunk (plus its compressed framing) before its end, all readable."""

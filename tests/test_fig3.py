@@ -75,6 +75,7 @@ def test_coupled_step_barely_changes(step, coupled):
     assert np.max(np.abs(q_step[after] - q_cpl[after])) < 0.02 * 0.01
 
 
+@pytest.mark.slow
 def test_cosine_tracking(tmp_path_factory):
     summary, out = _run("fig3_cosine", tmp_path_factory)
     assert summary["status"] == "ok" and all(a["ok"] for a in summary["assertions"]), summary["assertions"]

@@ -46,6 +46,7 @@ def test_ctrl_c_inside_a_joint_flush(tmp_path, monkeypatch):
     assert r.metrics["ticks"] == round(r.stopped_at / 1e-6) == 65537
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("writer", ["process", "inline"])
 def test_ctrl_c_inside_a_work_space_flush(tmp_path, monkeypatch, writer):
     from smctl.sim.controllers.workspace import WorkspaceController

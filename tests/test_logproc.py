@@ -39,8 +39,10 @@ def _finished_by_the_writer(path, timeout=30):
     return read
 
 
-@pytest.mark.parametrize("name,controller", [("fig4_compliance", None), ("force", "float"),
-                                             ("fig3_step_coupled", None), ("fig1c_eq42", None)])
+@pytest.mark.parametrize("name,controller", [pytest.param("fig4_compliance", None, marks=pytest.mark.slow),
+                                             ("force", "float"),
+                                             pytest.param("fig3_step_coupled", None, marks=pytest.mark.slow),
+                                             ("fig1c_eq42", None)])
 def test_a_run_logged_by_the_writer_process_is_the_inline_file(tmp_path, name, controller):
     """Work-space (its float shadow runs in the writer; with the float law driving, in the run),
     multi-axis and single-axis runs: byte for byte the same log, metrics included, either way."""
@@ -196,6 +198,7 @@ def test_the_writer_outlives_a_killed_process_and_keeps_what_it_was_handed(tmp_p
     assert [m["v"] for _, _, m in read.messages()] == list(range(1000))
 
 
+@pytest.mark.slow
 def test_ctrl_c_to_the_process_group_finishes_the_log(tmp_path):
     """A terminal's Ctrl-C reaches the run and its writer; the writer ignores it, the run finishes."""
     data = yaml.safe_load((EXPERIMENTS / "fig1a_sign_1us.yaml").read_text())

@@ -244,6 +244,7 @@ def test_plot_fig1_png_says_its_layout(small_run, tmp_path):
     assert png_text(out)["smctl.layout"] == "fig1"
 
 
+@pytest.mark.slow
 def test_plot_arm_run_fig3_layout(arm_run, tmp_path):
     out = plotting.plot_run(arm_run, tmp_path / "arm.png")
     w, h = png_size(out)

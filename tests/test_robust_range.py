@@ -430,6 +430,7 @@ def test_validate_of_a_shipped_spec_prints_no_warning():
     assert "0.1096 < r < 1.546" in proc.stdout
 
 
+@pytest.mark.slow
 def test_run_prints_the_warning_records_it_and_keeps_its_exit_code(tmp_path):
     from smctl.analysis.run import load_run
     from smctl.experiment import exit_code

@@ -128,6 +128,7 @@ def test_point_seeds_come_from_the_sweep_seed_and_the_index(tmp_path):
     assert [p.data["seed"] for p in load_sweep(_write(tmp_path, sw)).points] == expected
 
 
+@pytest.mark.slow
 def test_random_draws_are_seeded_and_follow_their_distribution(tmp_path):
     sw = {"base": str(EXP / "fig1c_eq42.yaml"), "mode": "random", "samples": 400, "seed": 3,
           "overrides": {"controller.nominal_gain": 4.0},
@@ -264,6 +265,7 @@ def test_failing_point_is_reported_and_the_others_complete(small_pool):
     assert doc["status_counts"] == {"failed": 1, "ok": 3}
 
 
+@pytest.mark.slow
 def test_process_pool_and_dask_give_identical_results(small_pool, dask_cluster, tmp_path):
     spec, pool = small_pool
     dsk = run_sweep(spec, scheduler=dask_cluster.scheduler_address, out=tmp_path / "dask", progress=False)
@@ -318,6 +320,7 @@ def test_sweep_assertion_failure_exits_1(tmp_path):
     assert "FAIL reaching_time_increasing_in: controller.d" in r.output
 
 
+@pytest.mark.slow
 def test_ctrl_c_cancels_pending_points_keeps_finished_ones_and_exits_130(tmp_path):
     sw = {"base": str(EXP / "fig1c_eq17.yaml"), "overrides": {"duration": 3.0, "assertions": None},
           "parameters": {"controller.d": {"start": 400, "stop": 900, "num": 8}}, "metrics": ["reaching_time"]}
