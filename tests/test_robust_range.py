@@ -2,8 +2,6 @@
 
 What is checked, and against what:
 
-* the pure-Python eigenvalue machinery (characteristic polynomial, Schur-Cohn, spectral radius)
-  against numpy's eigenvalues;
 * the loops' matrices and bounds against loops written here independently, in the sigma form of the
   paper (the shadow law's and docs/paper.md's appendix's form, not the firmware's FIR taps), scanned
   with numpy;
@@ -35,24 +33,6 @@ from smctl.resolve import robust
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 T = 1e-3
-
-
-# --------------------------------------------------------------------------- the machinery
-
-
-def test_char_poly_and_schur_cohn_agree_with_numpy():
-    rng = random.Random(11)
-    for trial in range(200):
-        n = rng.randint(1, 9)
-        scale = [10 ** rng.uniform(-4, 4) for _ in range(n)]  # badly scaled, as the loops are
-        A = [[rng.gauss(0, 0.5) * scale[i] / scale[j] for j in range(n)] for i in range(n)]
-        ev = np.linalg.eigvals(np.array(A))
-        rho = float(max(abs(ev)))
-        p = robust.char_poly(A)
-        assert p[-1] == pytest.approx(1.0, abs=1e-9)
-        assert robust.spectral_radius(p) == pytest.approx(rho, rel=1e-6, abs=1e-9), (trial, A)
-        if abs(rho - 1.0) > 1e-6:
-            assert robust.schur_stable(p) == (rho < 1.0), (trial, rho)
 
 
 # --------------------------------------------------------------------------- independent models (numpy)

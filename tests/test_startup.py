@@ -82,7 +82,9 @@ def test_validate_loads_only_what_validation_needs(tmp_path):
     assert proc.returncode == 0 and "fig1c_eq42: valid" in proc.stdout, proc.stderr
     for needed in ("smctl.spec.experiment", "smctl.resolve", "firmware_model.params", "smctl.cli.render"):
         assert needed in modules, needed
-    for lib in ("numpy", "mcap", "matplotlib", "cantools", "orjson") + HELP_EXTRAS:
+    # (numpy: the eigenvalues of the full sampled loop, smctl.resolve.robust; python-can: not for the
+    # default virtual interface, whose import would bring asammdf, pandas and numpy's users along)
+    for lib in ("can", "mcap", "matplotlib", "cantools", "orjson", "pandas", "asammdf") + HELP_EXTRAS:
         assert not loaded(modules, lib), (lib, loaded(modules, lib))
     for stage in ("smctl.sim", "smctl.runlog", "smctl.metrics", "smctl.shadow", "smctl.sweep", "smctl.experiment",
                   "smctl.bus.dbc", "smctl.bus.timed", "firmware_model.drive"):

@@ -31,14 +31,12 @@ and docs: at ``Lambda^-1 <= 1`` 1/kg, Fig. 4's contact pose, it moves the bounds
 
 The law (5), ``u = F sign(sigma)``, is not linear: it has no such range.
 
-Pure Python, no numpy (``smctl validate`` stays lean): the characteristic polynomial of the balanced
-matrix from its determinant at the ``n + 1`` roots of unity (an inverse DFT), the loop gain entering it
-affinely (checked at a third ratio), and the Schur-Cohn test for "every root inside the unit circle".
+The spectral radius is numpy's (``numpy.linalg.eigvals``, LAPACK's balanced ``geev``); the matrices
+are built here, one column per unit state, from the loop's own step (:func:`_columns`).
 """
 
 from __future__ import annotations
 
-import cmath
 import functools
 import math
 from dataclasses import dataclass, field
@@ -50,123 +48,6 @@ R_MIN = 1e-4
 R_MAX = 100.0
 PER_DECADE = 40
 BISECT = 40  # halvings of a bracket 10**(1/40) wide: far below any digit reported
-
-
-# --------------------------------------------------------------------------- linear algebra (small, dense)
-
-
-def _balance(A):
-    """A diagonal similarity (powers of 2) that evens out the rows and columns (Parlett-Reinsch)."""
-    n = len(A)
-    A = [list(map(float, row)) for row in A]
-    for _ in range(20):
-        done = True
-        for i in range(n):
-            c = sum(abs(A[j][i]) for j in range(n) if j != i)
-            r = sum(abs(A[i][j]) for j in range(n) if j != i)
-            if c == 0.0 or r == 0.0:
-                continue
-            f = 1.0
-            s = c + r
-            while c < r / 2.0:
-                c *= 2.0
-                r /= 2.0
-                f *= 2.0
-            while c >= r * 2.0:
-                c /= 2.0
-                r *= 2.0
-                f /= 2.0
-            if (c + r) < 0.95 * s:
-                done = False
-                for j in range(n):
-                    A[i][j] /= f
-                    A[j][i] *= f
-        if done:
-            break
-    return A
-
-
-def _det(M):
-    """Determinant by Gaussian elimination with partial pivoting (complex entries, a copy is changed)."""
-    n = len(M)
-    M = [row[:] for row in M]
-    det = 1.0 + 0j
-    for c in range(n):
-        p = max(range(c, n), key=lambda r: abs(M[r][c]))
-        piv = M[p][c]
-        if piv == 0:
-            return 0j
-        if p != c:
-            M[c], M[p] = M[p], M[c]
-            det = -det
-        det *= piv
-        row_c = M[c]
-        for r in range(c + 1, n):
-            f = M[r][c] / piv
-            if f:
-                row_r = M[r]
-                for k in range(c + 1, n):
-                    row_r[k] -= f * row_c[k]
-    return det
-
-
-def char_poly(A):
-    """Coefficients ``[p0, p1, ..., pn]`` (lowest first, ``pn = 1``) of ``det(z I - A)``.
-
-    From the determinant at the ``n + 1`` roots of unity: a polynomial of degree ``n`` is fixed by
-    ``n + 1`` values, and on the unit circle the inverse DFT is well conditioned."""
-    A = _balance(A)
-    n = len(A)
-    N = n + 1
-    zs = [cmath.exp(2j * math.pi * k / N) for k in range(N)]
-    vals = []
-    for z in zs:
-        M = [[(z if i == j else 0.0) - A[i][j] for j in range(n)] for i in range(n)]
-        vals.append(_det(M))
-    coeffs = []
-    for m in range(N):
-        s = sum(v * zs[(-m * k) % N] for k, v in enumerate(vals)) / N
-        coeffs.append(s.real)
-    return coeffs
-
-
-def schur_stable(p) -> bool:
-    """Every root of ``p`` (coefficients lowest first) strictly inside the unit circle (Schur-Cohn)."""
-    a = [float(x) for x in p]
-    while len(a) > 1 and a[-1] == 0.0:
-        a.pop()
-    while len(a) > 1:
-        n = len(a) - 1
-        an, a0 = a[n], a[0]
-        if not abs(a0) < abs(an):
-            return False
-        # (a_n p(z) - a_0 p*(z)) / z, p*(z) = z^n p(1/z): degree n - 1, stable iff p is (given |a0| < |an|)
-        b = [an * a[i] - a0 * a[n - i] for i in range(1, n + 1)]
-        m = max(abs(x) for x in b)
-        if not m > 0.0:
-            return False
-        a = [x / m for x in b]
-    return True
-
-
-def spectral_radius(p) -> float:
-    """The largest root modulus of ``p`` (lowest first, leading coefficient non-zero): bisection on
-    the radius ``s`` at which ``p(s z)`` stops being Schur stable."""
-    a = [float(x) for x in p]
-    while len(a) > 1 and a[-1] == 0.0:
-        a.pop()
-    n = len(a) - 1
-    if n == 0:
-        return 0.0
-    hi = 1.0 + max(abs(x / a[-1]) for x in a[:-1])  # Cauchy's bound
-    lo = 0.0
-    for _ in range(60):
-        s = 0.5 * (lo + hi)
-        if schur_stable([c * s**i for i, c in enumerate(a)]):
-            hi = s
-        else:
-            lo = s
-    return hi
 
 
 # --------------------------------------------------------------------------- the loops: A(r)
@@ -286,32 +167,18 @@ def ws_force(T, d_force, H1, ks, c, r=1.0, rho=1.0, lam=0.0):
 
 
 class Loop:
-    """A loop as a function of its ratio: ``A(r)`` and the characteristic polynomial ``p0 + r p1``.
-
-    The ratio is a gain in the loop (one rank-one path through it), so the characteristic polynomial
-    is affine in it; that is checked at a third ratio, and if it did not hold every ratio's
-    polynomial would be computed from its own matrix."""
+    """A loop as a function of its ratio: ``A(r)`` (a list of rows) and its spectral radius."""
 
     def __init__(self, make):
         self.make = make
-        q0 = char_poly(make(0.0))
-        q1 = char_poly(make(1.0))
-        q3 = char_poly(make(3.0))
-        self.p0 = q0
-        self.p1 = [b - a for a, b in zip(q0, q1)]
-        scale = max(1.0, *map(abs, q3))
-        self.affine = all(abs(a + 3.0 * b - c) <= 1e-7 * scale for a, b, c in zip(self.p0, self.p1, q3))
-
-    def poly(self, r):
-        if self.affine:
-            return [a + r * b for a, b in zip(self.p0, self.p1)]
-        return char_poly(self.make(r))
-
-    def stable(self, r) -> bool:
-        return schur_stable(self.poly(r))
 
     def radius(self, r) -> float:
-        return spectral_radius(self.poly(r))
+        import numpy as np
+
+        return float(np.max(np.abs(np.linalg.eigvals(np.array(self.make(r), dtype=float)))))
+
+    def stable(self, r) -> bool:
+        return self.radius(r) < 1.0
 
 
 @dataclass(frozen=True)
