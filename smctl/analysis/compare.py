@@ -13,7 +13,10 @@ Two comparisons, both on the MCAP log contract (docs/mcap-layout.md):
   experiment time (B linearly interpolated onto A's times, over the time span both cover); a
   signal is within tolerance when ``|a - b| <= max(abs_tol, rel_tol*|a|)`` at every aligned point,
   where a time tolerance widens that band by how much A changes within ``+-time_tol``
-  (the band is the envelope of ``a +- tol`` over the window, as SDI draws it).
+  (the band is the envelope of ``a +- tol`` over the window, as SDI draws it). Each signal's
+  ``abs_tol``, ``rel_tol``, ``time_tol`` may come from a tolerance file (``--tolerances``,
+  :mod:`smctl.analysis.tolerances`: the first pattern that matches), the others' from the command line;
+  every :class:`SignalResult` says which applied (``tolerance_rule``).
 
 Both read the log through :mod:`smctl.analysis.run` and return report objects with ``to_dict()``
 (the ``--json`` document); the tables are drawn by :mod:`smctl.cli.render`. Bad input raises
@@ -313,6 +316,11 @@ class SignalResult:
     worst_excess: Optional[float]  # max of |diff| - tolerance over the out points
     within: bool
     note: str = ""
+    # the tolerances applied to this signal and where they come from (--tolerances FILE)
+    abs_tol: float = 0.0
+    rel_tol: float = 0.0
+    time_tol: float = 0.0
+    tolerance_rule: str = "default"  # the FILE's pattern that matched, or "default" (--abs-tol/--rel-tol/--time-tol)
 
 
 @dataclass
@@ -328,6 +336,8 @@ class RunsReport:
     within: bool
     warnings: List[str]
     signals: List[SignalResult] = field(default_factory=list)
+    tolerances: Optional[str] = None  # the --tolerances FILE
+    rules: List[dict] = field(default_factory=list)  # its patterns in order: pattern, abs, rel, time, signals
 
     @property
     def exit_code(self) -> int:
@@ -400,11 +410,25 @@ def _check_tol(name: str, v) -> float:
 
 
 def compare_runs(run_a, run_b, signals: Optional[Iterable[str]] = None, abs_tol: float = 0.0,
-                 rel_tol: float = 0.0, time_tol: float = 0.0) -> RunsReport:
-    """Compare two runs signal by signal (see the module docstring); B is aligned onto A."""
+                 rel_tol: float = 0.0, time_tol: float = 0.0, tolerances=None) -> RunsReport:
+    """Compare two runs signal by signal (see the module docstring); B is aligned onto A.
+
+    ``tolerances``: a tolerance file (:mod:`smctl.analysis.tolerances`), or its rules: the first pattern
+    matching a signal gives its tolerances; ``abs_tol``, ``rel_tol``, ``time_tol`` are those of the others."""
+    from smctl.analysis.tolerances import Tolerance, load_tolerances, tolerance_for
+
     abs_tol = _check_tol("--abs-tol", abs_tol)
     rel_tol = _check_tol("--rel-tol", rel_tol)
     time_tol = _check_tol("--time-tol", time_tol)
+    tol_file = None
+    if tolerances is None:
+        rules = []
+    elif isinstance(tolerances, (list, tuple)):
+        rules = list(tolerances)
+    else:
+        tol_file = str(tolerances)
+        rules = load_tolerances(tolerances)  # before the runs are read
+    default = Tolerance(abs_tol, rel_tol, time_tol)
     names = split_signals(signals)
     parsed = [parse_signal(s) for s in names] if names else None
     ra = run_a if isinstance(run_a, Run) else load_run(run_a)
@@ -462,13 +486,37 @@ def compare_runs(run_a, run_b, signals: Optional[Iterable[str]] = None, abs_tol:
         tB = xb.col("t") if use_t else (xb.lt - rb.t0_ns) / 1e9
         a = xa.col(fld)
         b = xb.col(fld)
-        results.append(_compare_signal(f"{topic}.{fld}", unit_of(topic, fld, is_workspace(ra.meta)), tA, a, tB, b,
-                                       abs_tol, rel_tol, time_tol))
+        name = f"{topic}.{fld}"
+        tol = tolerance_for(name, rules, default)
+        res = _compare_signal(name, unit_of(topic, fld, is_workspace(ra.meta)), tA, a, tB, b, tol.abs, tol.rel,
+                              tol.time)
+        res.abs_tol, res.rel_tol, res.time_tol, res.tolerance_rule = tol.abs, tol.rel, tol.time, tol.rule
+        results.append(res)
     warnings = ra.warnings() + ([] if rb.log.path == ra.log.path else rb.warnings())
+    used = [[s.signal for s in results if s.tolerance_rule == r.pattern] for r in rules]
+    every = None
+    for i, (r, names_r) in enumerate(zip(rules, used)):
+        if names_r:
+            continue
+        # a pattern that applies to nothing: shadowed by earlier ones, or a name that is not there (a typo);
+        # one that matches only signals left out by --signals is fine
+        shadowed = [q.pattern for q in rules[:i] if any(q.matches(s.signal) and r.matches(s.signal)
+                                                        for s in results)]
+        if shadowed:
+            why = f"the compared signals it matches are matched first by {', '.join(map(repr, shadowed))}"
+        else:
+            every = available_signals(ra, rb) if every is None else every
+            if any(r.matches(n) for n in every):
+                continue
+            why = ("it matches no signal of both runs; names are /topic.field, e.g. "
+                   f"{every[0] if every else '/axis0/plant.position'}")
+        warnings.append(f"{tol_file or 'tolerances'}: {r.pattern}: applied to no signal ({why})")
     return RunsReport(
         run_a=ra.arg, run_b=rb.arg, path_a=str(ra.path), path_b=str(rb.path), abs_tol=abs_tol, rel_tol=rel_tol,
         time_tol=time_tol, time_base=time_base, within=all(s.within for s in results), warnings=warnings,
-        signals=results,
+        signals=results, tolerances=tol_file,
+        rules=[{"pattern": r.pattern, "abs": r.abs, "rel": r.rel, "time": r.time, "signals": n}
+               for r, n in zip(rules, used)],
     )
 
 
