@@ -11,23 +11,25 @@ pydantic ...).
 
 Bad input is a :class:`~smctl.errors.UserError` raised by the library; :func:`user_errors` turns
 it into ``error: <message>`` on stderr and exit 2, for every command. A boolean option is a
-``--x/--no-x`` flag (:func:`flag`); ``--version``; shell completion (``--install-completion``,
-``--show-completion``).
+``--x/--no-x`` flag (:func:`flag`); ``--version``; shell completion (``--install-completion SHELL``,
+``--show-completion SHELL``: typer's scripts, for the shell named; docs/cli.md).
 """
 
 from __future__ import annotations
 
 import contextlib
+import enum
 import os
 import select
 import signal
 import sys
+from typing import Optional
 
 import typer
 
 from smctl.errors import UserError
 
-app = typer.Typer(no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(no_args_is_help=True, pretty_exceptions_enable=False, add_completion=False,
                   help="A lab for chattering-free sliding-mode drive firmware (Sabanovic, Jezernik, Wada).")
 
 
@@ -45,9 +47,50 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
+class Shell(str, enum.Enum):
+    """The shells typer writes completion scripts for."""
+
+    bash = "bash"
+    zsh = "zsh"
+    fish = "fish"
+    powershell = "powershell"
+    pwsh = "pwsh"
+
+
+def _show_completion(ctx: typer.Context, param, value: Optional[Shell]) -> None:
+    if value is None or ctx.resilient_parsing:
+        return
+    from typer._completion_shared import get_completion_script
+
+    prog = ctx.find_root().info_name or "smctl"
+    typer.echo(get_completion_script(prog_name=prog, complete_var=_complete_var(prog), shell=value.value))
+    raise typer.Exit()
+
+
+def _install_completion(ctx: typer.Context, param, value: Optional[Shell]) -> None:
+    if value is None or ctx.resilient_parsing:
+        return
+    from typer._completion_shared import install
+
+    prog = ctx.find_root().info_name or "smctl"
+    shell, path = install(shell=value.value, prog_name=prog, complete_var=_complete_var(prog))
+    typer.echo(f"{shell} completion installed in {path}; it takes effect in a new shell")
+    raise typer.Exit()
+
+
+def _complete_var(prog: str) -> str:
+    return "_{}_COMPLETE".format(prog.replace("-", "_").upper())
+
+
 @app.callback()
 def _options(version: bool = typer.Option(False, "--version", is_eager=True, callback=_version, metavar="",
-                                          help="Print smctl's version and exit.")):
+                                          help="Print smctl's version and exit."),
+             install_completion: Optional[Shell] = typer.Option(
+                 None, "--install-completion", metavar="SHELL", is_eager=True, expose_value=False,
+                 callback=_install_completion, help="Install shell completion for SHELL: bash, zsh, fish, powershell."),
+             show_completion: Optional[Shell] = typer.Option(
+                 None, "--show-completion", metavar="SHELL", is_eager=True, expose_value=False,
+                 callback=_show_completion, help="Print the completion script for SHELL, to install it by hand.")):
     pass
 
 
@@ -119,6 +162,9 @@ def main():
     from smctl.cli._rich_help import import_rich_help
 
     import_rich_help()  # typer's help without the imports it does not use here (0.1 s of CPU)
+    from typer.completion import completion_init
+
+    completion_init()  # typer's completion classes (add_completion=False leaves them out; typer has loaded them)
     if sys.stderr.isatty():  # long work (runs, sweeps, long reads) draws its progress there; never into a pipe
         from smctl import _progress
         from smctl.cli.progress import terminal_bar
@@ -131,7 +177,7 @@ def main():
 
 
 # the command modules use the helpers above; they register in the order `smctl --help` lists them
-from smctl.cli import can, compare, export, plot, run, runs, specs, sweep  # noqa: E402
+from smctl.cli import can, compare, plot, run, runs, specs, sweep  # noqa: E402
 
 specs.register(app)
 run.register(app)
@@ -140,4 +186,3 @@ compare.register(app)
 plot.register(app)
 sweep.register(app)
 can.register(app)
-export.register(app)
