@@ -63,9 +63,7 @@ def _print_tolerances(console, rep) -> None:
 
     from smctl.analysis.compare import num_text
 
-    table = Table(title=f"tolerances per signal: the first pattern of {rep.tolerances} that matches",
-                  caption="default: --abs-tol, --rel-tol, --time-tol (0 when not given)", box=box.SIMPLE_HEAD,
-                  pad_edge=False, collapse_padding=True)
+    table = Table(box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
     for col in ("signal", "rule", "abs", "rel", "time"):
         table.add_column(col, justify="left" if col in ("signal", "rule") else "right",
                          no_wrap=col not in ("signal", "rule"))
@@ -73,6 +71,8 @@ def _print_tolerances(console, rep) -> None:
         rule = s.tolerance_rule
         unit = f" {s.unit}" if s.unit and s.unit != "-" else ""
         table.add_row(s.signal, rule, num_text(s.abs_tol) + unit, num_text(s.rel_tol), num_text(s.time_tol) + " s")
+    console.print(f"tolerances per signal: the first pattern of {rep.tolerances} that matches it, else the default "
+                  "(--abs-tol, --rel-tol, --time-tol; 0 when not given)", markup=False, highlight=False, soft_wrap=True)
     console.print(table)
 
 
