@@ -12,7 +12,7 @@ EXPORT_FORMATS = {
     ".mf4": "ASAM MDF 4 (can.MF4Writer), the DBC attached",
 }
 
-#: ``smctl export`` OUT suffix -> the format of the signals (:mod:`smctl.analysis.signals_export`)
+#: ``smctl export`` OUT suffix -> the format of the signals (:mod:`smctl.analysis.signal_export`)
 SIGNAL_FORMATS = {
     ".csv": "CSV, one column per signal, units in the header",
     ".parquet": "Apache Parquet (pyarrow), units in the columns' metadata",
