@@ -22,7 +22,7 @@ import time
 from typing import Callable, Optional
 
 AFTER_S = 1.0  # s: no bar before the work has run this long
-LONG_S = 3.0  # s: ... and then only if the whole of it is expected to take at least this long
+LONG_S = 2.0  # s: ... and then only if the whole of it is expected to take at least this long
 POLL_S = 0.25  # s between two looks at the work (and two redraws of its bar)
 
 #: ``sink(label, total, unit)`` -> a bar with ``update(done)`` and ``close()`` (or None: no bar)

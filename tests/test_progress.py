@@ -153,6 +153,7 @@ def run_piped(args, setup="", cwd=ROOT):
                           text=True, timeout=180)
 
 
+@pytest.mark.slow  # (several seconds of simulation: that is the point)
 def test_a_run_of_a_few_seconds_shows_a_bar_on_a_terminal(tmp_path):
     """fig3_cosine: 4000 ticks (far below the 200 000 that used to be needed), several seconds of work."""
     code, out, shown = run_on_terminal(["run", str(EXP / "fig3_cosine.yaml"), "--out", str(tmp_path / "run")],
@@ -183,9 +184,12 @@ def test_a_long_read_shows_a_bar_on_a_terminal(small_run):
     assert "Axis0_Feedback" in out
 
 
-def test_nothing_is_drawn_when_stderr_is_not_a_terminal(small_run, tmp_path):
+def test_nothing_is_drawn_when_stderr_is_not_a_terminal(small_run):
     p = run_piped(["can", "list", str(small_run)], setup=LOWER)
     assert p.returncode == 0 and p.stderr == "", p.stderr
+
+
+def test_a_run_draws_nothing_when_stderr_is_not_a_terminal(tmp_path):
     data = yaml.safe_load((EXP / "fig1c_eq42.yaml").read_text())
     spec = tmp_path / "s.yaml"
     spec.write_text(yaml.safe_dump(data))
