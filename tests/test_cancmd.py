@@ -280,6 +280,7 @@ def dump_merged(run, *args):
     return proc.stdout
 
 
+@pytest.mark.slow  # python-can (with asammdf: pandas, numpy) in a subprocess: 2-5 s
 def test_dump_decode_merged_with_stderr_puts_each_frames_signals_after_it(run):
     text = dump_merged(run, "--decode")
     lines = text.splitlines()
@@ -293,6 +294,7 @@ def test_dump_decode_merged_with_stderr_puts_each_frames_signals_after_it(run):
                        run["start_ns"])
 
 
+@pytest.mark.slow  # python-can (with asammdf: pandas, numpy) in a subprocess: 2-5 s
 def test_cantools_decode_reads_dump_with_decode(app, run, tmp_path):
     fb = run["ids"]["Axis0_Feedback"]
     text = dump_merged(run, "--decode", "--id", hex(fb))
@@ -335,7 +337,7 @@ def test_dump_filters(app, run):
         assert res.exit_code == 2 and res.stderr.startswith("error: "), (bad, res.output)
 
 
-@pytest.mark.parametrize("args", [[], ["--decode"]])
+@pytest.mark.parametrize("args", [[], pytest.param(["--decode"], marks=pytest.mark.slow)])
 def test_dump_into_closed_pipe_is_quiet(run, args):
     proc = subprocess.Popen([sys.executable, "-c", APP_CODE, "can", "dump", str(run["dir"]), *args],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
@@ -520,6 +522,7 @@ def test_export_unknown_suffix(app, run, tmp_path):
 # ----------------------------------------------------------------------------- python-can plugin
 
 
+@pytest.mark.slow  # python-can (with asammdf: pandas, numpy) in a subprocess: 2-5 s
 def test_entry_points_and_logconvert(run, tmp_path):
     for group in ("can.io.message_reader", "can.io.message_writer"):
         eps = {ep.name: ep.value for ep in importlib.metadata.entry_points(group=group)}

@@ -317,3 +317,16 @@ def test_workspace_signals_in_metres_and_newtons(app, ws_run, tmp_path):
     body = list(csv.reader(open(out, newline="")))[1:]
     assert [float(r[5]) for r in body] == [m["position"] for m in topics["/axis1/plant"][1]]
     assert not any(math.isnan(float(x)) for r in body for x in r)
+
+
+def test_every_optional_package_has_its_extra_in_pyproject():
+    import tomllib
+
+    from conftest import ROOT
+    from smctl.analysis.export_formats import NEEDS
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    for suffix, (module, extra) in NEEDS.items():
+        dist = {"asammdf": "asammdf", "pyarrow": "pyarrow", "scipy": "scipy"}[module]
+        assert any(r.startswith(dist) for r in extras[extra]), suffix
+        assert any(r.startswith(dist) for r in extras["export"]), suffix
