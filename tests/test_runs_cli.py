@@ -114,7 +114,8 @@ def test_latest_is_the_newest_run_wherever_a_run_is_taken(lab, monkeypatch):
                                                                        [newest, fig1b])):
         a = runner.invoke(app, ["compare", *given, "--json"])
         b = runner.invoke(app, ["compare", *real, "--json"])
-        assert a.exit_code == b.exit_code == 0, (a.output, b.output)
+        # (two different runs are out of tolerance: exit 1; the same verdict either way is the point)
+        assert a.exit_code == b.exit_code and a.exit_code in (0, 1), (a.output, b.output)
         ja, jb = json.loads(a.stdout), json.loads(b.stdout)
         args = [k for k in ("run", "run_a", "run_b") if k in ja]
         assert [ja.pop(k) for k in args] == given and [jb.pop(k) for k in args] == real  # the runs as given ...

@@ -113,6 +113,9 @@ def _execute(spec, out_dir, runs_on, plot, interface, channel):
     if _is_sweep_file(spec):
         raise UserError(spec, "base", "expected an experiment spec; this is a sweep spec (it has base: and no "
                                       f"duration:): run it with `smctl sweep {spec}`")
+    from smctl.runlog.runs import check_out
+
+    check_out(out_dir)  # (before anything is written)
     writer = _log_writer()
     s, text, res = prepare(spec, runs_on)
     from smctl.cli.render import print_warnings

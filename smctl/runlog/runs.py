@@ -23,12 +23,14 @@ import re
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
+from smctl.errors import UserError
 from smctl.runlog.contract import RUN_FILE_NAME
 from smctl.runlog.mcap.errors import RunLogError
 
 RESULTS = pathlib.Path("results")
 LATEST = "latest"
 SUMMARY = "summary.json"
+SWEEP_FILE = "sweep.yaml"  # what a sweep's directory holds (smctl.sweep.run), beside its point_NNN/ runs
 MAX_DEPTH = 3  # results/<spec>/<time>/, and a sweep's results/<sweep>/<time>/point_NNN/
 _STAMP = re.compile(r"^(\d{8}T\d{6}\.\d{6})Z(?:-\d+)?$")  # new_run_dir's names (a clash gets -1, -2 ...)
 
@@ -40,6 +42,23 @@ HEADLINE = {"joint": ("late_error_max", "control_hf_rms", "fixed_float_max_lsb")
 def is_run_dir(path) -> bool:
     """A directory holding a run's log (``run.mcap``)."""
     return (pathlib.Path(path) / RUN_FILE_NAME).is_file()
+
+
+def check_out(out, option: str = "--out") -> None:
+    """A ``--out`` that a new run (or sweep) may go to: a new directory, an empty one, or a directory of
+    runs (the run gets a fresh subdirectory there). A file, an existing run (its ``run.mcap``) or a
+    sweep's directory (its ``sweep.yaml``) is a UserError naming ``option``, before anything is written:
+    a new run nested inside an earlier one would hide in it."""
+    if out is None:
+        return
+    p = pathlib.Path(out)
+    if p.exists() and not p.is_dir():
+        raise UserError(None, option, f"expected a directory (new, empty, or holding runs), got {p}: it is a file")
+    for name, what in ((RUN_FILE_NAME, "a run"), (SWEEP_FILE, "a sweep")):
+        if (p / name).is_file():
+            raise UserError(None, option, f"expected a new directory or a directory of runs, got {p}: it is {what} "
+                                          f"(it holds {name}), and a new run is never written inside another; "
+                                          f"give a new directory, or its parent {p.parent} to put the run beside it")
 
 
 def run_dirs(base=RESULTS) -> List[pathlib.Path]:

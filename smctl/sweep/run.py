@@ -313,9 +313,11 @@ def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = No
               progress: Optional[bool] = None, plots: bool = True) -> SweepResult:
     """Validate, run and report a sweep. Raises UserError (nothing written) for bad input."""
     from smctl.experiment import out_dir_for
+    from smctl.runlog.runs import SWEEP_FILE, check_out
     from smctl.sweep.load import load_sweep
 
     wall0 = time.perf_counter()
+    check_out(out)  # (before anything is written)
     sweep = load_sweep(path)
     n = len(sweep.points)
     client = None
@@ -334,7 +336,7 @@ def run_sweep(path, workers: Optional[int] = None, scheduler: Optional[str] = No
         elif workers is not None and workers < 1:
             raise UserError(None, "--workers", f"expected a number of worker processes >= 1, got {workers}")
         out_dir = out_dir_for(out, sweep.name)
-        (out_dir / "sweep.yaml").write_text(sweep.text)
+        (out_dir / SWEEP_FILE).write_text(sweep.text)
         tasks = _tasks(sweep, out_dir)
         if client is None:
             nw = max(1, min(workers or os.cpu_count() or 1, n))
