@@ -177,7 +177,7 @@ def main():
 
 
 # the command modules use the helpers above; they register in the order `smctl --help` lists them
-from smctl.cli import can, compare, plot, run, runs, specs, sweep  # noqa: E402
+from smctl.cli import can, compare, export, plot, run, runs, specs, sweep  # noqa: E402
 
 specs.register(app)
 run.register(app)
@@ -186,3 +186,4 @@ compare.register(app)
 plot.register(app)
 sweep.register(app)
 can.register(app)
+export.register(app)
