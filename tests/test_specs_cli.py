@@ -271,7 +271,8 @@ def _fig1c(**changes):
 
 
 def _renamed(path, old, new):
-    data = yaml.safe_load((EXP / path).read_text())
+    # (through JSON: a YAML alias, as fig3_step's axes share their controller, becomes a copy per use)
+    data = json.loads(json.dumps(yaml.safe_load((EXP / path).read_text())))
     node = data
     *parents, last = old.split(".")
     for k in parents:
@@ -306,6 +307,7 @@ def test_an_unknown_key_gets_did_you_mean(case, tmp_path, monkeypatch):
     assert r.exit_code == 2, r.output
     assert r.output.startswith(f"error: bad.yaml: {field}: unknown key"), r.output
     assert f"did you mean '{meant}'?" in r.output, r.output
+    assert "more problem" not in r.output, r.output  # (the key it misspells is not missing as well)
     assert "Traceback" not in r.output
 
 

@@ -397,16 +397,30 @@ def _explain(err: dict, model=None) -> str:
     return f"expected: {msg[0].lower() + msg[1:]}"
 
 
+def validation_error(exc: ValidationError, file, model) -> UserError:
+    """A pydantic error as one UserError: the first problem, and how many more there are. An unknown key
+    comes first, since a misspelt key is also a missing one: ``duratoin`` reads "unknown key; did you
+    mean 'duration'?", and the missing ``duration`` it explains is not counted as another problem."""
+    errs = exc.errors()
+    first = next((e for e in errs if e.get("type") == "extra_forbidden"), errs[0])
+    text = _explain(first, model)
+    twins = set()  # the missing keys that an unknown key beside them is a misspelling of
+    for e in errs:
+        said = text if e is first else _explain(e, model) if e.get("type") == "extra_forbidden" else ""
+        if "did you mean '" in said:
+            twins.add(tuple(e["loc"][:-1]) + (said.rpartition("did you mean '")[2].removesuffix("'?"),))
+    rest = [e for e in errs if e is not first and not (e.get("type") == "missing" and tuple(e["loc"]) in twins)]
+    more = f" (and {len(rest)} more problem(s))" if rest else ""
+    return UserError(file, _loc(first["loc"]), text + more)
+
+
 def parse_spec(data, file) -> Spec:
     if not isinstance(data, dict):
         raise UserError(file, None, f"expected a YAML mapping of spec fields, got {type(data).__name__}")
     try:
         spec = Spec.model_validate(data)
     except ValidationError as exc:
-        errs = exc.errors()
-        first = errs[0]
-        more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
-        raise UserError(file, _loc(first["loc"]), _explain(first, Spec) + more) from None
+        raise validation_error(exc, file, Spec) from None
     if spec.plant.kind != "arm":  # a one-axis plant (second_order, and any other kind but the arm)
         kind = spec.plant.kind
         if spec.workspace is not None:

@@ -389,7 +389,8 @@ def _values(raw, sweep: SweepFile, seed, name, file, where):
         try:
             spec = cls.model_validate(raw)
         except ValidationError as exc:
-            e = exc.errors()[0]
+            errs = exc.errors()
+            e = next((x for x in errs if x.get("type") == "extra_forbidden"), errs[0])
             sub = _loc(e["loc"])
             raise UserError(file, f"{where}.{sub}" if e["loc"] else where, _explain(e, cls)) from None
         if isinstance(spec, RangeValues):

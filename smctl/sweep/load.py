@@ -17,7 +17,7 @@ from pydantic import ValidationError
 
 from smctl import metrics as M
 from smctl.errors import UserError
-from smctl.spec.experiment import Spec, _explain, _loc, read_yaml_file
+from smctl.spec.experiment import Spec, read_yaml_file, validation_error
 from smctl.spec.sweep import (
     _FUNCS,
     SweepFile,
@@ -85,9 +85,7 @@ def load_sweep(path, controller=None) -> Sweep:
     try:
         sw = SweepFile.model_validate(raw)
     except ValidationError as exc:
-        errs = exc.errors()
-        more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
-        raise UserError(path, _loc(errs[0]["loc"]), _explain(errs[0], SweepFile) + more) from None
+        raise validation_error(exc, path, SweepFile) from None
     if controller is not None:
         sw.controller = controller
 
