@@ -131,12 +131,10 @@ def export_cmd(
     run: pathlib.Path = typer.Argument(..., help=RUN_HELP, show_default=False, metavar="RUN"),
     out: pathlib.Path = typer.Argument(..., help="output file; its suffix picks the format: "
                                        + ", ".join(f"{k} {v}" for k, v in EXPORT_FORMATS.items())
-                                       + " (.mf4 needs asammdf: pip install 'smctl[mf4]')",
+                                       + " (.mf4 needs asammdf: pip install 'smctl\\[mf4]')",  # \[: no markup
                                        show_default=False, metavar="OUT"),
     node: str = typer.Option("host", "--node", help=NODE_HELP),
 ):
-    """Write the frames at absolute time (the run's start + the simulated time) with their direction, in the
-    format of OUT's suffix (""" + " ".join(EXPORT_FORMATS) + """)."""
     with user_errors():
         from smctl.analysis.can_traffic import check_export_path, export, parse_node
         from smctl.cli.render import export_line
@@ -146,6 +144,11 @@ def export_cmd(
         res = export(_open(run), out, node)
         typer.echo(export_line(res))
         typer.echo(f"{res.time_base}; Tx: the frames {res.node} sent")
+
+
+# (built, so not a docstring: the help of `can export` and of `can --help`)
+export_cmd.__doc__ = ("Write the frames at absolute time (the run's start + the simulated time) with their direction, "
+                      "in the format of OUT's suffix (" + " ".join(EXPORT_FORMATS) + ").")
 
 
 def register(app: typer.Typer) -> None:

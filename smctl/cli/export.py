@@ -13,7 +13,8 @@ import typer
 from smctl.analysis.export_formats import NEEDS, SIGNAL_FORMATS
 from smctl.cli import flag, stderr, user_errors
 
-_NEEDS = "; ".join(f"{s} needs {m}: pip install 'smctl[{e}]'" for s, (m, e) in NEEDS.items() if s in SIGNAL_FORMATS)
+# (\\[: a bracket the help's rich markup leaves as it is)
+_NEEDS = "; ".join(f"{s} needs {m}: pip install 'smctl\\[{e}]'" for s, (m, e) in NEEDS.items() if s in SIGNAL_FORMATS)
 
 
 def export(
@@ -30,8 +31,6 @@ def export(
              "signal of /axisN/plant|fixed|float)"),
     as_json: bool = flag(False, "json", "print what was written as JSON (signals, units, times)"),
 ):
-    """Write the run's /axisN/* signals with their units to OUT, the format by its suffix
-    (""" + " ".join(SIGNAL_FORMATS) + """): time in s from the MCAP log time, and t, the experiment time."""
     with user_errors():
         from smctl.analysis.run import load_run
         from smctl.analysis.signal_export import check_signal_path, export_signals
@@ -49,6 +48,10 @@ def export(
             start = f"run start {res.start_time} (UTC)" if res.start_time else "run start unknown"
             typer.echo(f"time = MCAP log time in s (simulated, since the run start; {start}); "
                        f"t = time - {res.t0_ns / 1e9:g} s (experiment time)")
+
+
+export.__doc__ = ("Write a run's /axisN/* signals with their units to OUT, in the format of its suffix ("
+                  + " ".join(SIGNAL_FORMATS) + "): time in s from the MCAP log time, and t, the experiment time.")
 
 
 def register(app: typer.Typer) -> None:
