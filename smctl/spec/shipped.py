@@ -1,8 +1,10 @@
 """The experiments that come with smctl, and copies of them to edit.
 
 They are the repository's top-level ``experiments/`` folder, installed as the package data of
-``smctl.experiments`` (pyproject.toml maps the folder into the package), so that a ``pip install``
-has them as a checkout does: :func:`folder` finds them either way. Beside the specs lie their JSON
+``smctl.experiments`` (``smctl/experiments`` is a symbolic link to that folder, a namespace package
+that pyproject.toml's package discovery finds and whose ``*.yaml`` and ``*.schema.json`` it ships),
+so that a ``pip install`` has them as a checkout does: :func:`folder` finds them either way
+(tests/test_packaging.py builds and installs a wheel). Beside the specs lie their JSON
 Schemas (``spec.schema.json``, ``sweep.schema.json``, written by :mod:`smctl.spec.schema`), which
 every spec names on its first line for editors (``# yaml-language-server: $schema=...``).
 
@@ -35,7 +37,7 @@ def folder() -> pathlib.Path:
     for where in (spec.submodule_search_locations or []) if spec is not None else []:
         p = pathlib.Path(where)
         if (p / SCHEMA_FILES["experiment"]).is_file():
-            return p
+            return p.resolve()  # (in a checkout: experiments/, not the link to it)
     return pathlib.Path(__file__).resolve().parents[2] / "experiments"
 
 
