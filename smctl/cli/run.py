@@ -33,8 +33,7 @@ def _is_sweep_file(path: pathlib.Path) -> bool:
 
 def validate(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
              controller: Optional[ControllerChoice] = typer.Option(None, help="override controller.runs_on")):
-    """Validate a spec and print its derived quantities (poles, integer gains, Q formats, bus load).
-    A sweep spec is validated point by point."""
+    """Validate a spec and print its derived quantities (poles, integer gains, Q formats, bus load); a sweep spec point by point."""  # noqa: E501  (one line: rich help keeps a docstring's line breaks)
     runs_on = controller.value if controller else None
     with user_errors():
         if _is_sweep_file(spec):
@@ -84,9 +83,8 @@ def run(spec: pathlib.Path = typer.Argument(..., help="experiment spec (YAML)"),
         channel: Optional[str] = typer.Option(None, help="python-can channel (overrides can.channel)")):
     """Run an experiment: CAN-connected simulated drive, fixed-point law with a float shadow, MCAP log.
 
-    The log is encoded by a second process where two CPUs are there; SMCTL_LOG_WRITER=inline keeps
-    it in this one (the file is the same).
-    """
+    The log is encoded by a second process where two CPUs are there; SMCTL_LOG_WRITER=inline keeps it in this one (the file is the same).
+    """  # noqa: E501  (one line a paragraph: rich help keeps a docstring's line breaks)
     with user_errors():
         from smctl.experiment import exit_code
 

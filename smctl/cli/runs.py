@@ -19,8 +19,7 @@ def runs(spec: Optional[str] = typer.Option(None, "--spec", metavar="NAME", help
          as_json: bool = flag(False, "json", "print JSON (every run) instead of a table")):
     """List the runs, newest first: time, spec, law, status, assertions, headline metrics, directory.
 
-    `latest` stands for the newest of them wherever a RUN is taken (`smctl can list latest`), and
-    `DIR/latest` for the newest under DIR (`smctl plot results/fig1c_eq42/latest`)."""
+    `latest` stands for the newest of them wherever a RUN is taken (`smctl can list latest`), and `DIR/latest` for the newest under DIR (`smctl plot results/fig1c_eq42/latest`)."""  # noqa: E501  (one line a paragraph: rich help keeps a docstring's line breaks)
     with user_errors():
         from smctl.runlog.runs import list_runs
 
