@@ -119,3 +119,20 @@ def test_completion_of_commands_and_shipped_spec_names():
     assert set(p.stdout.split()) == {"fig1c_eq17", "fig1c_eq42"}, p.stdout
     p = _complete("smctl run --pl", 2)
     assert set(p.stdout.split()) == {"--plot"}, p.stdout
+
+
+def test_completion_is_documented_as_it_works(tmp_path):
+    """docs/cli.md's shell-completion commands, run as written: --show-completion prints that shell's
+    script, --install-completion writes it where the docs say (HOME is a temporary directory here)."""
+    doc = (ROOT / "docs" / "cli.md").read_text()
+    section = doc.split("## Shell completion", 1)[1].split("\n## ", 1)[0]
+    commands = [line.split("#")[0].split() for line in section.splitlines() if line.startswith("smctl --")]
+    assert {c[1] for c in commands} == {"--install-completion", "--show-completion"}, commands
+    for _smctl, option, shell in commands:
+        p = smctl(option, shell, env={"HOME": str(tmp_path)}, cwd=tmp_path)
+        assert p.returncode == 0, p.stderr
+        if option == "--show-completion":
+            assert f"_SMCTL_COMPLETE=complete_{shell}" in p.stdout, p.stdout
+    script = tmp_path / ".bash_completions" / "smctl.sh"
+    assert "~/.bash_completions/smctl.sh" in section and "_SMCTL_COMPLETE=complete_bash" in script.read_text()
+    assert f"source '{script}'" in (tmp_path / ".bashrc").read_text()
