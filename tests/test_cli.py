@@ -149,6 +149,10 @@ def test_run_never_overwrites_and_is_deterministic(tmp_path, monkeypatch):
     a, b = (list(open_run(d).raw_messages()) for d in runs)
     assert len(a) > 5000
     assert a == b
+    # the metadata too, but for the wall-clock start of each run (the exports' absolute time)
+    ma, mb = (open_run(d).metadata()["smctl.run"] for d in runs)
+    assert ma["start_time"] <= mb["start_time"]
+    assert {k: v for k, v in ma.items() if k != "start_time"} == {k: v for k, v in mb.items() if k != "start_time"}
 
 
 @pytest.mark.slow

@@ -50,7 +50,8 @@ def test_a_run_logged_by_the_writer_process_is_the_inline_file(tmp_path, name, c
     files = {}
     for writer in ("inline", "process"):
         files[writer] = tmp_path / f"{writer}.mcap"
-        result = runner.run(res, files[writer], text, progress=False, writer=writer)
+        # (the run's wall-clock start is an input of the log, as the spec is: the same for both)
+        result = runner.run(res, files[writer], text, progress=False, writer=writer, start_time="2026-01-02T03:04:05Z")
         assert result.status == "ok"
     assert files["inline"].stat().st_size > 100_000
     assert _sha(files["inline"]) == _sha(files["process"])

@@ -59,8 +59,13 @@ class _Progress:
 
 
 def run(res, mcap_path, spec_text: str, progress: bool | None = None, writer: str = "auto",
-        firmware: str = "python") -> RunResult:
+        firmware: str = "python", start_time=None) -> RunResult:
     """Run a resolved spec, writing the MCAP log to ``mcap_path``.
+
+    ``start_time``: the wall-clock time of log time 0 (an aware datetime or ISO 8601 text), recorded
+    as metadata ``smctl.run`` -> ``start_time`` and added to the frames' times by the exports; the
+    spec's ``log.start_time`` if it has one, else this, else now. It is the log's only input besides
+    the spec and its seed: the same three give the same file, byte for byte.
 
     ``writer``: where the log is encoded (:func:`smctl.runlog.writer_process.open_log`: "auto",
     "process" or "inline"; the file is the same either way); ``firmware``: the firmware backend
@@ -73,7 +78,7 @@ def run(res, mcap_path, spec_text: str, progress: bool | None = None, writer: st
     io = RunIO(res.spec, mcap_path, writer)
     parts = []  # the controller, once built (closed however the run ends: its metrics' temporary files)
     try:
-        return _run(res, io, spec_text, progress, wall0, fw, parts)
+        return _run(res, io, spec_text, progress, wall0, fw, parts, start_time)
     finally:
         try:
             for ctl in parts:
@@ -107,7 +112,7 @@ def ticks(ctl, pump, n, T_ns, T, t0, decim, prog, event):
     return "ok", n, ""
 
 
-def _run(res, io, spec_text, progress, wall0, fw, parts) -> RunResult:
+def _run(res, io, spec_text, progress, wall0, fw, parts, start_time=None) -> RunResult:
     spec = res.spec
     log, bus, event = io.log, io.bus, io.event
     plant = make_plant(spec)
@@ -121,7 +126,7 @@ def _run(res, io, spec_text, progress, wall0, fw, parts) -> RunResult:
     host.configure(0)
     cfg_end = io.configure(ctl.set_now)
     t0, phase_ns = io.cycle_timing(res, cfg_end)
-    meta = io.base_metadata(res, spec, spec_text, t0, phase_ns, ctl.n_axes)
+    meta = io.base_metadata(res, spec, spec_text, t0, phase_ns, ctl.n_axes, start_time)
     meta.update(ctl.metadata())
     log.metadata(L.RUN_METADATA, meta)
     event(0, 2, ctl.configured_message(t0))

@@ -100,10 +100,12 @@ class RunIO:
         host_ns = res.host_ns
         return -(-(cfg_end + phase_ns) // host_ns) * host_ns, phase_ns
 
-    def base_metadata(self, res, spec, spec_text, t0, phase_ns, n_axes):
+    def base_metadata(self, res, spec, spec_text, t0, phase_ns, n_axes, start_time=None):
         from datetime import datetime, timezone
 
         from smctl.spec.experiment import start_time_text
+
+        start = spec.log.start_time or start_time_text(start_time or datetime.now(timezone.utc))
 
         return {
             "spec": spec_text,
@@ -113,7 +115,7 @@ class RunIO:
             "q_formats": json.dumps(res.compiled.formats),
             "lsb": json.dumps(res.compiled.lsb),
             "t0_ns": str(t0),
-            "start_time": spec.log.start_time or start_time_text(datetime.now(timezone.utc)),
+            "start_time": start,
             "sync_phase_ns": str(phase_ns),
             "controller": res.runs_on,
             "firmware_law": res.firmware_law,
