@@ -189,9 +189,19 @@ def test_nothing_is_drawn_when_stderr_is_not_a_terminal(small_run):
     assert p.returncode == 0 and p.stderr == "", p.stderr
 
 
-def test_a_run_draws_nothing_when_stderr_is_not_a_terminal(tmp_path):
-    data = yaml.safe_load((EXP / "fig1c_eq42.yaml").read_text())
-    spec = tmp_path / "s.yaml"
-    spec.write_text(yaml.safe_dump(data))
-    p = run_piped(["run", str(spec), "--out", str(tmp_path / "run")], setup=LOWER, cwd=tmp_path)
-    assert p.returncode == 0 and p.stderr == "", p.stderr
+def test_a_run_draws_nothing_when_stderr_is_not_a_terminal(tmp_path, monkeypatch, capsys):
+    """The console script's entry point in this process (the thresholds lowered, so that any run is
+    long), stderr a pipe's stand-in: no sink is set and nothing but the run's own output appears."""
+    from smctl.cli import main
+
+    for name, value in (("AFTER_S", 0.0), ("LONG_S", 0.0), ("POLL_S", 0.001)):
+        monkeypatch.setattr(_progress, name, value)
+    _progress.set_sink(None)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["smctl", "run", str(EXP / "fig1c_eq42.yaml"), "--out", str(tmp_path / "run")])
+    assert not sys.stderr.isatty()
+    with pytest.raises(SystemExit) as done:
+        main()
+    out, err = capsys.readouterr()
+    assert done.value.code in (0, None) and err == "", err
+    assert _progress._sink is None and "fig1c_eq42" in out and (tmp_path / "run" / "run.mcap").is_file()
