@@ -17,6 +17,10 @@ overrides:
   # Smoothness (control TV and HF RMS) and reaching the manifold are kept as they are in the base.
   assertions.late_error_max: null
   assertions.overshoot_max: null
+  # That late error is the forced response to the load sinusoid (0.7-2 % of the step, as large in the
+  # second half of the late window as in the first): expected here, not a limit cycle, so the
+  # sustained-oscillation check of `settled` is set above it (the saturation check stays).
+  metrics.settle_oscillation: 0.05
 factors:
   k: [2, 4, 8]                 # d11 = k C (paper)
 derived:

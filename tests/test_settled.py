@@ -71,3 +71,42 @@ def test_chattering_is_expected_only_where_the_spec_says_so(tmp_path):
     r2, summary2 = _run(tmp_path / "b", _spec(tmp_path, "fig1b_sign_1ms", lambda d: d["assertions"].pop("settled")))
     assert r2.exit_code == 1
     assert "does not shrink" in [a for a in summary2["assertions"] if a["name"] == "settled"][0]["detail"]
+
+
+def _late_current(out, late_start):
+    """The plant's current over the late window, read from the log with mcap's own reader."""
+    from mcap.reader import make_reader
+
+    with open(out / "run.mcap", "rb") as f:
+        return [json.loads(m.data)["current"] for _, c, m in make_reader(f).iter_messages(topics=["/axis0/plant"])
+                if json.loads(m.data)["t"] >= late_start]
+
+
+def test_a_limit_cycle_below_the_lower_bound_fails_as_a_sustained_oscillation(tmp_path):
+    """r = 0.1, just below the full loop's lower bound 0.1096 (tests/test_robust_range.py): the loop
+    neither saturates on most ticks nor keeps a large error, it oscillates; reported and failed."""
+    import statistics
+
+    def ratio(g):
+        def change(d):
+            d["plant"]["gain"] = g
+            d["controller"]["nominal_gain"] = 4.0
+            d["duration"] = 2.0
+            d.pop("assertions")
+        return change
+
+    r, summary = _run(tmp_path, _spec(tmp_path, "fig1c_eq42", ratio(0.4)))
+    m = summary["metrics"]
+    assert r.exit_code == 1 and m["settled"] is False, r.output
+    assert "sustained oscillation" in m["settle_problem"] and m["late_saturated_share"] < 0.2
+    u = _late_current(tmp_path / "out", 0.3)
+    half = len(u) // 2
+    # (independently: the current swings by several amperes in both halves of the late window)
+    assert statistics.pstdev(u[:half]) > 5.0 and statistics.pstdev(u[half:]) > 0.8 * statistics.pstdev(u[:half])
+
+    inside = tmp_path / "inside"
+    inside.mkdir()
+    r, summary = _run(inside, _spec(inside, "fig1c_eq42", ratio(0.6)))  # r = 0.15, inside the range
+    assert r.exit_code == 0 and summary["metrics"]["settled"] is True, r.output
+    u = _late_current(inside / "out", 0.3)
+    assert statistics.pstdev(u[len(u) // 2:]) < 5.0

@@ -62,7 +62,7 @@ def summary_rows(summary, spec):
         ("control HF RMS", *each("control_hf_rms"), f"above {spec.metrics.hf_cutoff} Hz"),
         ("fixed vs float max |d iref|", *each("fixed_float_max_diff"), "at every tick"),
         ("  in iref LSB, at", *[f"{val(a, 'fixed_float_max_lsb')}, {val(a, 'fixed_float_max_at')}" for a in axes], ""),
-        ("settled", *each("settled"), problems or "no sustained saturation; the late error shrinks"),
+        ("settled", *each("settled"), problems or _settled_note(axes, spec.metrics)),
         run_row("CAN frames", val(m, "frames"), f"{val(m, 'frames_during_run')} during the experiment"),
         run_row("bus load", val(m, "bus_load_percent", 3), f"at {spec.can.bitrate / 1000:g} kbit/s"),
     ]
@@ -129,6 +129,22 @@ def print_summary(console, summary, spec, run_dir):
         console.print(f"  {mark} {a['name']}: {fmt(a['value'])} (limit {fmt(a['limit'])}){detail}", markup=False,
                       highlight=False, soft_wrap=True)
     console.print(f"run directory: {run_dir}")
+
+
+def _settled_note(axes, m) -> str:
+    """What the settle check measured on the axes that passed it (the largest of each figure)."""
+    def worst(key):
+        vals = [a.get(key) for a in axes if isinstance(a.get(key), (int, float))]
+        return max(vals) if vals else None
+
+    share, ratio, env = worst("late_saturated_share"), worst("late_error_ratio"), worst("late_envelope_ratio")
+    parts = []
+    if share is not None:
+        parts.append(f"at the current limit on {100 * share:.0f} % of the late ticks (limit {100 * m.settle_saturation:.0f} %)")
+    if ratio is not None:
+        parts.append(f"late error {100 * ratio:.2g} % of the reference (limit {100 * m.settle_oscillation:.2g} % "
+                     f"unless it decays{f'; envelope {env:.2f}' if env is not None else ''})")
+    return "; ".join(parts) or "no late window"
 
 
 def validate_report(spec, res):

@@ -24,7 +24,10 @@ u is the applied current):
   the sign law's output is ±F by design), or if the late error stays above metrics.settle_error
   (5 %) of the reference's size (the step, the amplitude; ``late_error_ratio``) while its envelope
   does not shrink: the largest |e| over the second half of the late window is more than half the
-  first half's (``late_envelope_ratio``).
+  first half's (``late_envelope_ratio``), or above metrics.settle_oscillation (0.5 %) while its
+  envelope does not decay (ratio at least 0.8; laws 42 and 17): a sustained oscillation, as a limit cycle of a loop
+  just outside its robust range (r = 0.1 on Fig. 1c: 1.1 % of the step, envelope 0.97; the shipped
+  loops sit at 0.09 % and below, on the encoder's quantisation).
   ``settle_problem`` says which; a run that does not settle fails unless its spec asserts
   ``settled: false`` (Fig. 1b's chattering).
 
@@ -134,6 +137,7 @@ class JointMetrics:
         self.late_sat = 0
         self.settle_saturation = m.settle_saturation
         self.settle_error = m.settle_error
+        self.settle_oscillation = m.settle_oscillation
         self.late_max_1 = 0.0  # max |e| in the first and second half of the late window
         self.late_max_2 = 0.0
         self.band = m.reach_band
@@ -255,6 +259,10 @@ class JointMetrics:
         elif ratio is not None and ratio > self.settle_error and env is not None and env > 0.5:
             problem = (f"the late error stays at {100 * ratio:.1f} % of the reference's size and does not shrink "
                        f"(second half / first half of the late window: {env:.2f})")
+        elif (self.limit is not None and ratio is not None and ratio > self.settle_oscillation and env is not None
+              and env >= 0.8):  # (laws 42 and 17: the sign law's chattering is its own, Fig. 1b)
+            problem = (f"a sustained oscillation: the late error stays at {100 * ratio:.2f} % of the reference's size "
+                       f"and its envelope does not decay (second half / first half of the late window: {env:.2f})")
         return {"settled": problem is None if self.late_n else None, "settle_problem": problem,
                 "late_saturated_share": share, "late_error_ratio": ratio, "late_envelope_ratio": env}
 

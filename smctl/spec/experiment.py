@@ -215,6 +215,10 @@ class MetricsSpec(_Strict):
     settle_error: float = Field(
         0.05, gt=0, description="... or if its late error stays above this share of the reference's size (the step, "
         "the amplitude) without shrinking")
+    settle_oscillation: float = Field(
+        0.005, gt=0, description="... or if its late error stays above this share of the reference's size with an "
+        "envelope that does not decay (second half of the late window at least 0.8 of the first: a sustained "
+        "oscillation, a limit cycle; laws 42 and 17)")
 
 
 class Assertions(_Strict):
