@@ -180,6 +180,14 @@ def test_out_naming_a_file_is_bad_input(tmp_path, monkeypatch):
     assert f.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
 
 
+
+def test_out_named_latest_is_bad_input(tmp_path, monkeypatch):
+    """A real directory called latest would shadow the alias (results/<spec>/latest) for every later run."""
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["run", str(EXP / "fig1c_eq42.yaml"), "--out", "results/fig1c_eq42/latest"])
+    assert r.exit_code == 2 and r.output.startswith("error: --out: expected a directory not named latest"), r.output
+    assert list(tmp_path.iterdir()) == []
+
 def test_out_naming_a_directory_of_runs_gets_a_fresh_run_inside(lab, tmp_path, monkeypatch):
     """(As before: a non-empty --out that is not a run itself gets a fresh subdirectory.)"""
     d, made = lab

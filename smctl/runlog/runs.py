@@ -52,6 +52,9 @@ def check_out(out, option: str = "--out") -> None:
     if out is None:
         return
     p = pathlib.Path(out)
+    if p.name == LATEST:
+        raise UserError(None, option, f"expected a directory not named latest, got {p}: `latest` names the newest "
+                                      f"run wherever a RUN is taken, and a directory of that name would hide it")
     if p.exists() and not p.is_dir():
         raise UserError(None, option, f"expected a directory (new, empty, or holding runs), got {p}: it is a file")
     for name, what in ((RUN_FILE_NAME, "a run"), (SWEEP_FILE, "a sweep")):
