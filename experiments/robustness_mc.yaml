@@ -2,8 +2,10 @@
 # Monte-Carlo robustness of Fig. 1c's implementable law (42) on the fixed-point firmware: the law keeps
 # its nominal design (G*Bi = 4 rad/s^2 per A, C = 100, d11 = 800) while the plant's true gain and the
 # load current vary around the nominal. For the incremental law with a true gain r times the nominal one,
-# sigma(k+1) = (2 - r(1 + T d)) sigma(k) - (1 - r) sigma(k-1): stable for 0 < r < 4/(2 + T d) = 1.43
-# (docs/paper.md, section 8; `smctl validate`); a 10 % std puts that boundary 4.3 std away from the nominal.
+# sigma(k+1) = (2 - r(1 + T d)) sigma(k) - (1 - r) sigma(k-1): stable for 0 < r < 4/(2 + T d) = 1.43;
+# the full sampled loop (plant under ZOH, the derivative estimate) gives 0.1096 < r < 1.546
+# (docs/paper.md, section 8; `smctl validate`); a 10 % std puts the upper bound 4.3 std (sigma-only) to
+# 5.5 std (full loop) away from the nominal, and the lower one 8.9 std.
 description: "Monte-Carlo: plant gain and load around the nominal, law (42) on the firmware"
 base: fig1c_eq42.yaml
 seed: 2024
