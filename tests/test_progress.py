@@ -17,7 +17,6 @@ import threading
 import time
 
 import pytest
-import yaml
 
 from smctl import _progress
 

@@ -21,7 +21,6 @@ import json
 import math
 import os
 import pathlib
-import random
 import subprocess
 import sys
 

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple
 
 from smctl.analysis.candump import CAN_ERR_MASK, CHANNEL, DECODED_PREFIX, candump_line
-from smctl.analysis.export_formats import EXPORT_FORMATS, missing_package
+from smctl.analysis.export_formats import EXPORT_FORMATS, check_output_path
 from smctl.errors import UserError
 from smctl.runlog.can_plugin import DEFAULT_NODE, FRAMES_TOPIC, bit_ns_of, check_node, start_of
 from smctl.runlog.mcap.reader import RunLog, RunLogError, open_run
@@ -623,17 +623,8 @@ class ExportResult:
 
 
 def check_export_path(out) -> str:
-    """OUT's suffix, checked before anything is read or written: a known format whose optional package
-    is installed; :class:`UserError` otherwise."""
-    out = pathlib.Path(out)
-    suffix = out.suffix.lower()
-    if suffix not in EXPORT_FORMATS:
-        raise UserError(out, None, f"unknown output format {suffix or '(no suffix)'!r}; "
-                                   f"supported: {', '.join(EXPORT_FORMATS)}")
-    missing = missing_package(suffix)
-    if missing:
-        raise UserError(out, None, missing)
-    return suffix
+    """OUT's suffix, checked before anything is read or written (:func:`~smctl.analysis.export_formats.check_output_path`)."""
+    return check_output_path(out, EXPORT_FORMATS)
 
 
 def export(run: CanRun, out, node: str = DEFAULT_NODE) -> ExportResult:

@@ -35,3 +35,27 @@ def missing_package(suffix: str):
     if importlib.util.find_spec(module) is not None:
         return None
     return f"expected the optional package {module} for {suffix} files: pip install 'smctl[{extra}]'"
+
+
+def check_output_path(out, formats) -> str:
+    """OUT's suffix (lower case), checked before a run is read: one of ``formats`` whose optional package
+    is installed, a file name (not a directory) in a directory that exists; UserError otherwise. For
+    `smctl can export` (:data:`EXPORT_FORMATS`) and `smctl export` (:data:`SIGNAL_FORMATS`)."""
+    import pathlib
+
+    from smctl.errors import UserError
+
+    out = pathlib.Path(out)
+    suffix = out.suffix.lower()
+    if suffix not in formats:
+        raise UserError(out, None, f"expected one of the suffixes {', '.join(formats)} "
+                                   f"(the format of the file); got {suffix or '(no suffix)'!r}")
+    missing = missing_package(suffix)
+    if missing:
+        raise UserError(out, None, missing)
+    if out.is_dir():
+        raise UserError(out, None, "expected a file name to write; this is a directory")
+    parent = out.parent if str(out.parent) else pathlib.Path(".")
+    if not parent.is_dir():
+        raise UserError(out, None, f"expected an existing directory to write into; {parent} is not one")
+    return suffix

@@ -51,10 +51,10 @@ from typing import Dict, Iterable, List, Optional, Sequence
 
 import numpy as np
 
-from smctl.analysis.export_formats import SIGNAL_FORMATS, missing_package
+from smctl.analysis.export_formats import SIGNAL_FORMATS, check_output_path
 from smctl.analysis.run import Run, load_run, read_columns, split_signals
 from smctl.errors import UserError
-from smctl.runlog.contract import AXIS_TOPIC, RUN_METADATA, is_workspace, unit_of
+from smctl.runlog.contract import AXIS_TOPIC, is_workspace, unit_of
 
 __all__ = ["SignalInfo", "SignalExport", "check_signal_path", "signal_name", "list_signals", "select_signals",
            "read_signals", "export_signals", "match"]
@@ -159,22 +159,8 @@ def select_signals(r: Run, patterns: Optional[Iterable[str]] = None) -> List[Sig
 
 
 def check_signal_path(out) -> str:
-    """OUT's suffix, checked before the run is read: a format of :data:`SIGNAL_FORMATS` whose optional
-    package is installed, in a directory that exists; :class:`UserError` otherwise."""
-    out = pathlib.Path(out)
-    suffix = out.suffix.lower()
-    if suffix not in SIGNAL_FORMATS:
-        raise UserError(out, None, f"expected one of the suffixes {', '.join(SIGNAL_FORMATS)} "
-                                   f"(the format of the file); got {suffix or '(no suffix)'!r}")
-    missing = missing_package(suffix)
-    if missing:
-        raise UserError(out, None, missing)
-    if out.is_dir():
-        raise UserError(out, None, "expected a file name to write; this is a directory")
-    parent = out.parent if str(out.parent) else pathlib.Path(".")
-    if not parent.is_dir():
-        raise UserError(out, None, f"expected an existing directory to write into; {parent} is not one")
-    return suffix
+    """OUT's suffix, checked before the run is read (:func:`~smctl.analysis.export_formats.check_output_path`)."""
+    return check_output_path(out, SIGNAL_FORMATS)
 
 
 # --------------------------------------------------------------------------- reading

@@ -19,7 +19,7 @@ import json
 import pathlib
 import sys
 import typing
-from typing import Any, Dict, List, Tuple
+from typing import Dict, List, Tuple
 
 from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
