@@ -30,6 +30,8 @@ import yaml
 
 from smctl.resolve import robust
 
+from sampled_loops import eq42_sigma_form
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 T = 1e-3
 
@@ -39,19 +41,8 @@ T = 1e-3
 
 def sigma_form_joint(C, d, G, r, derivative):
     """Law (42) with T^-1 in sigma form on a double integrator of gain r G (ZOH): state [x1, x2, u1,
-    u2, e1, e2, s1] (as docs/paper.md's appendix and tests/test_theory.py build it)."""
-    A = np.zeros((7, 7))
-    for i in range(7):
-        x1, x2, u1, u2, e1, e2, s1 = np.eye(7)[i]
-        e = -x1
-        if derivative == "zoh":
-            de = (1.5 * e - 2 * e1 + 0.5 * e2) / T - (T * G / 4) * (u1 - u2)
-        else:
-            de = (e - e1) / T
-        s = C * e + de
-        u = u1 + ((1 + T * d) * s - s1) / (G * T)
-        A[:, i] = [x1 + T * x2 + T * T / 2 * r * G * u, x2 + T * r * G * u, u, u1, e, e1, s]
-    return A
+    u2, e1, e2, s1] (tests/sampled_loops.py, as docs/paper.md's appendix builds it)."""
+    return eq42_sigma_form(T, C, d, G, derivative, r)
 
 
 def sigma_form_force(dF, H, F0, k, r):

@@ -84,24 +84,10 @@ def test_fixed_eq42_linear_zone():
 
 def _closed_loop_matrix(T, C, d, g, derivative):
     """Linear map of the noise-free loop (double integrator, ZOH, law 20 with T^-1), built from the
-    paper's formulas: state [x1, x2, u(k-1), u(k-2), e(k-1), e(k-2), sigma(k-1)], reference 0."""
-    import numpy as np
+    paper's formulas (tests/sampled_loops.py): state [x1, x2, u(k-1), u(k-2), e(k-1), e(k-2), sigma(k-1)]."""
+    from sampled_loops import eq42_sigma_form
 
-    n = 7
-    A = np.zeros((n, n))
-    for i in range(n):
-        z = np.zeros(n)
-        z[i] = 1.0
-        x1, x2, u1, u2, e1, e2, s1 = z
-        e = -x1
-        if derivative == "zoh":
-            de = (1.5 * e - 2 * e1 + 0.5 * e2) / T - (T * g / 4) * (u1 - u2)
-        else:
-            de = (e - e1) / T
-        s = C * e + de
-        u = u1 + ((1 + T * d) * s - s1) / (g * T)
-        A[:, i] = [x1 + T * x2 + T * T / 2 * g * u, x2 + T * g * u, u, u1, e, e1, s]
-    return A
+    return eq42_sigma_form(T, C, d, g, derivative)
 
 
 def test_fig1c_gains_need_the_sample_instant_derivative():
