@@ -26,11 +26,9 @@ import can
 import cantools
 import numpy as np
 import pytest
-import typer
 from mcap.reader import NonSeekingReader, make_reader
 from typer.testing import CliRunner
 
-from smctl.cli.can import register
 
 runner = CliRunner()
 FRAMES = "/can/frames"
@@ -44,14 +42,9 @@ APP_CODE = ("import typer; from smctl.cli.can import register; app = typer.Typer
 
 @pytest.fixture(scope="module")
 def app():
-    a = typer.Typer()
+    from smctl.cli import app  # the command line as installed (its commands registered once)
 
-    @a.callback()
-    def main():
-        pass
-
-    register(a)
-    return a
+    return app
 
 
 def invoke(app, *args):

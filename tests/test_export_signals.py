@@ -18,13 +18,11 @@ import shutil
 
 import numpy as np
 import pytest
-import typer
 import yaml
 from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from conftest import EXPERIMENTS
-from smctl.cli.export import register
 
 runner = CliRunner()
 AXIS = ("/axis0/plant", "/axis0/fixed", "/axis0/float")
@@ -49,14 +47,9 @@ JOINT_UNITS = {
 
 @pytest.fixture(scope="module")
 def app():
-    a = typer.Typer()
+    from smctl.cli import app  # the command line as installed (its commands registered once)
 
-    @a.callback()
-    def main():
-        pass
-
-    register(a)
-    return a
+    return app
 
 
 def invoke(app, *args):
