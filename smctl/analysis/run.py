@@ -245,7 +245,8 @@ def split_signals(signals: Optional[Iterable[str]]) -> Optional[List[str]]:
     return list(dict.fromkeys(out)) or None
 
 
-def _axis_topics(topics: Iterable[str]) -> List[str]:
+def axis_topics(topics: Iterable[str]) -> List[str]:
+    """The axis topics among ``topics`` (``/axisN/plant|fixed|float``), by axis, then plant, fixed, float."""
     def key(t):
         m = AXIS_TOPIC.match(t)
         return int(m.group(1)), ("plant", "fixed", "float").index(m.group(2))
@@ -259,7 +260,7 @@ def available_signals(*runs: Run, topics: Optional[Iterable[str]] = None) -> Lis
     common = set(runs[0].log.topics())
     for r in runs[1:]:
         common &= set(r.log.topics())
-    names = _axis_topics(common) if topics is None else [t for t in topics if t in common]
+    names = axis_topics(common) if topics is None else [t for t in topics if t in common]
     out = []
     for topic in names:
         fields = None

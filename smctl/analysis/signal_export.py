@@ -52,9 +52,9 @@ from typing import Dict, Iterable, List, Optional, Sequence
 import numpy as np
 
 from smctl.analysis.export_formats import SIGNAL_FORMATS, check_output_path
-from smctl.analysis.run import Run, load_run, read_columns, split_signals
+from smctl.analysis.run import Run, axis_topics, load_run, read_columns, split_signals
 from smctl.errors import UserError
-from smctl.runlog.contract import AXIS_TOPIC, is_workspace, unit_of
+from smctl.runlog.contract import is_workspace, unit_of
 
 __all__ = ["SignalInfo", "SignalExport", "check_signal_path", "signal_name", "list_signals", "select_signals",
            "read_signals", "export_signals", "match"]
@@ -106,14 +106,6 @@ def match(pattern: str, name: str, topic: str = "") -> bool:
     return fnmatch.fnmatchcase(name.lstrip("/"), p) or (bool(topic) and fnmatch.fnmatchcase(topic.lstrip("/"), p))
 
 
-def _axis_topics(topics: Iterable[str]) -> List[str]:
-    def key(t):
-        m = AXIS_TOPIC.match(t)
-        return int(m.group(1)), ("plant", "fixed", "float").index(m.group(2))
-
-    return sorted((t for t in topics if AXIS_TOPIC.match(t)), key=key)
-
-
 def _kind(v) -> Optional[str]:
     if isinstance(v, bool):
         return "bool"
@@ -128,7 +120,7 @@ def list_signals(r: Run) -> List[SignalInfo]:
     """Every signal of the run's ``/axisN/*`` topics, in the contract's order (axis, plant/fixed/float)."""
     ws = is_workspace(r.meta)
     out = []
-    for topic in _axis_topics(r.log.topics()):
+    for topic in axis_topics(r.log.topics()):
         for fld, v in (r.first(topic) or {}).items():
             kind = _kind(v)
             if kind is None or fld == "t":

@@ -24,12 +24,11 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
 from smctl.errors import UserError
-from smctl.runlog.contract import RUN_FILE_NAME
+from smctl.runlog.contract import RUN_FILE_NAME, SUMMARY_FILE_NAME
 from smctl.runlog.mcap.errors import RunLogError
 
 RESULTS = pathlib.Path("results")
 LATEST = "latest"
-SUMMARY = "summary.json"
 SWEEP_FILE = "sweep.yaml"  # what a sweep's directory holds (smctl.sweep.run), beside its point_NNN/ runs
 MAX_DEPTH = 3  # results/<spec>/<time>/, and a sweep's results/<sweep>/<time>/point_NNN/
 _STAMP = re.compile(r"^(\d{8}T\d{6}\.\d{6})Z(?:-\d+)?$")  # new_run_dir's names (a clash gets -1, -2 ...)
@@ -139,7 +138,7 @@ class RunEntry:
 def _entry(d: pathlib.Path) -> RunEntry:
     guess = d.parent.name if _STAMP.match(d.name) else d.name  # results/<spec>/<time>
     try:
-        summary = json.loads((d / SUMMARY).read_text())
+        summary = json.loads((d / SUMMARY_FILE_NAME).read_text())
         if not isinstance(summary, dict):
             raise ValueError
     except FileNotFoundError:
