@@ -23,7 +23,7 @@ def plot(
         r = load_run(run)
         for w in r.warnings():
             stderr(f"warning: {w}")
-        out = plot_run(r, output if output is not None else default_output(run), signals)
+        out = plot_run(r, output if output is not None else default_output(r.path), signals)  # (the run read)
         console().print(f"wrote {out}", markup=False, highlight=False, soft_wrap=True)
 
 
