@@ -149,6 +149,8 @@ def _settled_note(axes, m) -> str:
 
 def validate_report(spec, res):
     """Rows of derived quantities for `smctl validate`."""
+    from smctl.resolve.robust import sigma_only_range
+
     rows = []
     if spec.workspace is not None:
         c = spec.workspace.controller
@@ -158,7 +160,8 @@ def validate_report(spec, res):
         for i in range(2):
             rows.append((f"closed-loop poles {'xy'[i]}: tracking, force", f"{1 - c.T * c.d[i]:.6g}, {1 - c.T * c.d_force[i]:.6g}"))
             rows.append((f"stable gain ratio r in {'xy'[i]} (tracking, force), sigma-only model (18)",
-                         f"0 < r < {4 / (2 + c.T * c.d[i]):.4g}, 0 < r < {4 / (2 + c.T * c.d_force[i]):.4g}"))
+                         f"0 < r < {sigma_only_range(c.T, c.d[i])[1]:.4g}, "
+                         f"0 < r < {sigma_only_range(c.T, c.d_force[i])[1]:.4g}"))
         rows += robust_rows(res)
         rows += _register_rows(res.axes[0].compiled, "")
     else:

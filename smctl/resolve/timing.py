@@ -6,6 +6,7 @@ average, and the heaviest host cycle must fit in one host period.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -63,10 +64,6 @@ def _but(notes) -> str:
     return f"; whereas {' and '.join(notes)}" if notes else ""
 
 
-def _ceil(x: Fraction) -> int:
-    return -((-x.numerator) // x.denominator)
-
-
 def check_cycle(spec, file, host_ns, bit_ns, n_nodes, setpoint_bytes, setpoints_per_node, tlm_bytes, tlm_frames):
     """The heaviest host cycle must fit in one host period: SYNC, every node's setpoints, the
     telemetry of the nodes answering that SYNC (staggered: ceil(n / divider) of them) and one
@@ -114,7 +111,7 @@ def check_cycle(spec, file, host_ns, bit_ns, n_nodes, setpoint_bytes, setpoints_
     # the host period: the heaviest cycle's time, in whole microseconds (longer if the load needs it)
     if hb_per_s < spec.can.bitrate:
         need = max(Fraction(bits * bit_ns), average(div) * NS / (spec.can.bitrate - hb_per_s))
-        fixes.append(("can.host_period", f"can.host_period: {_s(_ceil(need / 1000) * 1000)} (or longer)"))
+        fixes.append(("can.host_period", f"can.host_period: {_s(math.ceil(need / 1000) * 1000)} (or longer)"))
     else:
         notes.append(f"a longer can.host_period does not help (the heartbeats alone need "
                      f"{float(hb_per_s) / 1000:.1f} kbit/s)")
@@ -146,7 +143,8 @@ def traffic(spec, file, g: Grid, cycle_bits, frames_per_cycle, n_heartbeats):
     shortest host period (whole µs), or why one cannot help (the heartbeats alone, or the host cycles
     alone, overload the bus)."""
     hb_bits = worst_case_bits(P.FMT_HEARTBEAT.size)
-    cycle_part = Fraction(cycle_bits).limit_denominator(10**6) * NS / g.host_ns  # bits/s
+    cycle_frac = Fraction(cycle_bits).limit_denominator(10**6)  # (an average: a fraction of a bit)
+    cycle_part = cycle_frac * NS / g.host_ns  # bits/s
     hb_part = Fraction(n_heartbeats * hb_bits * NS, g.hb_ns)
     bits_per_s = cycle_bits * NS / g.host_ns + n_heartbeats * hb_bits * NS / g.hb_ns
     frames_per_s = frames_per_cycle * NS / g.host_ns + n_heartbeats * NS / g.hb_ns
@@ -160,13 +158,13 @@ def traffic(spec, file, g: Grid, cycle_bits, frames_per_cycle, n_heartbeats):
         else:
             notes.append(f"no standard bitrate (can.bitrate up to {STANDARD_BITRATES[-1] // 1000} kbit/s) carries it")
         if cycle_part < rate:
-            hb_ns = _ceil(Fraction(n_heartbeats * hb_bits * NS) / (rate - cycle_part) / g.T_ns) * g.T_ns
+            hb_ns = math.ceil(Fraction(n_heartbeats * hb_bits * NS) / (rate - cycle_part) / g.T_ns) * g.T_ns
             fixes.append(f"can.heartbeat_period: {_s(hb_ns)} (or longer)")
         else:
             notes.append(f"a longer can.heartbeat_period does not help (the host cycles alone need "
                          f"{float(cycle_part) / 1000:.1f} kbit/s)")
         if hb_part < rate:
-            host = _ceil(Fraction(cycle_bits).limit_denominator(10**6) * NS / (rate - hb_part) / 1000) * 1000
+            host = math.ceil(cycle_frac * NS / (rate - hb_part) / 1000) * 1000
             fixes.append(f"can.host_period: {_s(host)} (or longer)")
         else:
             notes.append(f"a longer can.host_period does not help (the heartbeats alone need "
