@@ -171,6 +171,14 @@ class Loop:
 
     def __init__(self, make):
         self.make = make
+        self._intervals = None
+
+    def intervals(self) -> tuple:
+        """Every stable interval of the scan (:func:`scan`), computed once per loop: the loops are cached
+        by their numbers (below), so axes, directions and resolves that share a loop share its scan."""
+        if self._intervals is None:
+            self._intervals = tuple(scan(self))
+        return self._intervals
 
     def radius(self, r) -> float:
         import numpy as np
@@ -260,7 +268,7 @@ def scan(loop: Loop):
 
 def robust_range(loop: Loop, name, ratio, model, symbol="r") -> RobustRange:
     """The interval of the scan that contains r = 1, with its ends (bisected), or none."""
-    intervals = tuple(scan(loop))
+    intervals = loop.intervals()
     radius = loop.radius(1.0)
     lower = upper = None
     if radius < 1.0:
