@@ -14,6 +14,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from smctl.errors import UserError
+from smctl.spec._types import is_model, members
 
 
 class _Strict(BaseModel):
@@ -340,23 +341,15 @@ def _models_at(model, loc) -> list:
     sections, optional sections, lists and pairs of them, and a tagged union by its tag."""
     import typing
 
-    def members(ann):
-        origin = typing.get_origin(ann)
-        if origin is Annotated:
-            return members(typing.get_args(ann)[0])
-        if origin is Union or origin in (list, tuple):
-            return [m for a in typing.get_args(ann) if a is not type(None) for m in members(a)]
-        return [ann]
-
     current = [model]
     for key in loc:
         if isinstance(key, int):  # a list item: the same models
             continue
         step = []
         for m in current:
-            f = m.model_fields.get(key) if isinstance(m, type) and issubclass(m, BaseModel) else None
+            f = m.model_fields.get(key) if is_model(m) else None
             if f is not None:
-                step += [a for a in members(f.annotation) if isinstance(a, type) and issubclass(a, BaseModel)]
+                step += [a for a in members(f.annotation, containers=True) if is_model(a)]
             else:  # a tag of a tagged union (plant: arm): the member with that kind
                 step += [m] if getattr(m.model_fields.get("kind"), "default", None) == key or \
                     key in typing.get_args(getattr(m.model_fields.get("kind"), "annotation", None)) else []

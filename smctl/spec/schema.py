@@ -24,6 +24,7 @@ from typing import Dict, List, Tuple
 from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
+from smctl.spec._types import is_model, members
 from smctl.spec.experiment import Spec
 from smctl.spec.sweep import SweepFile
 
@@ -52,25 +53,11 @@ def schema_text(kind: str = "experiment") -> str:
 # --------------------------------------------------------------------------- the reference
 
 
-def _members(ann) -> list:
-    """The alternatives of an annotation (Optional, Union, Annotated unwrapped; None left out)."""
-    origin = typing.get_origin(ann)
-    if origin is typing.Annotated:
-        return _members(typing.get_args(ann)[0])
-    if origin is typing.Union:
-        return [m for a in typing.get_args(ann) if a is not type(None) for m in _members(a)]
-    return [ann]
-
-
-def _is_model(a) -> bool:
-    return isinstance(a, type) and issubclass(a, BaseModel)
-
-
 def _children(ann) -> List[Tuple[str, type]]:
     """(path suffix, model) of the sections an annotation leads to: a model, a list or tuple of them."""
     out = []
-    for m in _members(ann):
-        if _is_model(m):
+    for m in members(ann):
+        if is_model(m):
             out.append(("", m))
         elif typing.get_origin(m) in (list, tuple):
             for a in typing.get_args(m):
@@ -81,9 +68,9 @@ def _children(ann) -> List[Tuple[str, type]]:
 def _type(ann) -> str:
     names = []
     nullable = type(None) in typing.get_args(ann) or ann is type(None)
-    for m in _members(ann):
+    for m in members(ann):
         origin, args = typing.get_origin(m), typing.get_args(m)
-        if _is_model(m):
+        if is_model(m):
             names.append(f"section {m.__name__}")
         elif origin is typing.Literal:
             names.append("one of " + ", ".join(f"`{json.dumps(a)}`" for a in args))

@@ -23,7 +23,6 @@ import itertools
 import math
 import pathlib
 import random
-import types
 import typing
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Literal, Optional
@@ -32,6 +31,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from smctl.errors import UserError
+from smctl.spec._types import is_model, members
 from smctl.spec.experiment import Spec, _explain, _loc, read_yaml_file
 
 _FUNCS = {"abs": abs, "min": min, "max": max, "sqrt": math.sqrt, "exp": math.exp, "log": math.log}
@@ -107,30 +107,12 @@ class SweepFile(_Strict):
 # --------------------------------------------------------------------------- spec paths
 
 
-def _members(ann):
-    """The alternatives of an annotation: Annotated, Optional and Union unwrapped."""
-    origin = typing.get_origin(ann)
-    if origin is typing.Annotated:
-        return _members(typing.get_args(ann)[0])
-    if origin is typing.Union or (types.UnionType is not None and isinstance(ann, types.UnionType)):
-        out = []
-        for a in typing.get_args(ann):
-            if a is not type(None):
-                out += _members(a)
-        return out
-    return [ann]
-
-
-def _is_model(a):
-    return isinstance(a, type) and issubclass(a, BaseModel)
-
-
 def _step(anns, key):
     """Annotations reached from ``anns`` through ``key`` (a field name, or a list index)."""
     out = []
     for ann in anns:
-        for m in _members(ann):
-            if _is_model(m) and key in m.model_fields:
+        for m in members(ann):
+            if is_model(m) and key in m.model_fields:
                 out.append(m.model_fields[key].annotation)
             elif typing.get_origin(m) is list and key.isdigit():
                 out.append(typing.get_args(m)[0] if typing.get_args(m) else typing.Any)
@@ -147,8 +129,8 @@ def check_path(path: str, file, where: str) -> list[str]:
         nxt = _step(anns, k)
         if not nxt:
             parent = ".".join(keys[:i]) or "(top level)"
-            fields = [f for a in anns for m in _members(a) if _is_model(m) for f in m.model_fields]
-            lists = any(typing.get_origin(m) is list for a in anns for m in _members(a))
+            fields = [f for a in anns for m in members(a) if is_model(m) for f in m.model_fields]
+            lists = any(typing.get_origin(m) is list for a in anns for m in members(a))
             if fields:
                 known = ", ".join(dict.fromkeys(fields))
                 raise UserError(file, where, f"unknown spec path {path!r}: {parent} has no field {k!r} "
@@ -180,7 +162,7 @@ def _default_at(keys):
                 anns = _step(anns, k)
                 continue
             value = _MISSING
-        f = next((m.model_fields[k] for a in anns for m in _members(a) if _is_model(m) and k in m.model_fields), None)
+        f = next((m.model_fields[k] for a in anns for m in members(a) if is_model(m) and k in m.model_fields), None)
         if f is None:
             return None
         d = None if f.is_required() else f.get_default(call_default_factory=True)
