@@ -22,7 +22,6 @@ import typing
 from typing import Dict, List, Tuple
 
 from pydantic import BaseModel
-from pydantic_core import PydanticUndefined
 
 from smctl.spec._types import is_model, members
 from smctl.spec.experiment import Spec
@@ -105,22 +104,15 @@ def _bounds(field) -> str:
 def _default(field) -> str:
     if field.is_required():
         return "**required**"
-    if field.default_factory is not None:
-        try:
-            value = field.default_factory()
-        except TypeError:  # (a factory that wants the validated data)
-            return "computed"
-        if isinstance(value, BaseModel):
-            return "its section's defaults"
-        return f"`{json.dumps(value)}`"
-    if field.default is None:
+    try:
+        value = field.get_default(call_default_factory=True)
+    except TypeError:  # (a factory that wants the validated data)
+        return "computed"
+    if isinstance(value, BaseModel):
+        return "its section's defaults"
+    if value is None:
         return "not set"
-    if field.default is PydanticUndefined:
-        return "**required**"
-    value = field.default
-    if isinstance(value, tuple):
-        value = list(value)
-    return f"`{json.dumps(value)}`"
+    return f"`{json.dumps(list(value) if isinstance(value, tuple) else value)}`"
 
 
 def _cell(text: str) -> str:
