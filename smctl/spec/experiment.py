@@ -357,24 +357,28 @@ def _models_at(model, loc) -> list:
     return current
 
 
-def _unknown_key(err: dict, model) -> str:
-    """An unknown key: the nearest key of that section ("did you mean ...?", by difflib, case aside), or
-    the keys there are."""
+def _nearest_key(err: dict, model):
+    """(the key of that section nearest an unknown key, by difflib and case aside, or None; the keys
+    there are) for an ``extra_forbidden`` error below ``model``."""
     import difflib
 
-    text = "unknown key (not in the schema)"
     loc = err.get("loc") or ()
     if model is None or not loc or not isinstance(loc[-1], str):
-        return text
+        return None, []
     names = list(dict.fromkeys(n for m in _models_at(model, loc[:-1]) for n in m.model_fields))
-    if not names:
-        return text
     by_lower = {n.lower(): n for n in names}
     close = difflib.get_close_matches(loc[-1], names, n=1, cutoff=0.6) or \
         [by_lower[c] for c in difflib.get_close_matches(loc[-1].lower(), list(by_lower), n=1, cutoff=0.6)]
+    return (close[0] if close else None), names
+
+
+def _unknown_key(err: dict, model) -> str:
+    """An unknown key: "did you mean ...?" (:func:`_nearest_key`), or the keys there are."""
+    text = "unknown key (not in the schema)"
+    close, names = _nearest_key(err, model)
     if close:
-        return f"{text}; did you mean '{close[0]}'?"
-    return f"{text}; expected one of: {', '.join(names)}"
+        return f"{text}; did you mean '{close}'?"
+    return f"{text}; expected one of: {', '.join(names)}" if names else text
 
 
 def _explain(err: dict, model=None) -> str:
@@ -403,9 +407,10 @@ def validation_error(exc: ValidationError, file, model) -> UserError:
     text = _explain(first, model)
     twins = set()  # the missing keys that an unknown key beside them is a misspelling of
     for e in errs:
-        said = text if e is first else _explain(e, model) if e.get("type") == "extra_forbidden" else ""
-        if "did you mean '" in said:
-            twins.add(tuple(e["loc"][:-1]) + (said.rpartition("did you mean '")[2].removesuffix("'?"),))
+        if e.get("type") == "extra_forbidden":
+            close, _names = _nearest_key(e, model)
+            if close:
+                twins.add(tuple(e["loc"][:-1]) + (close,))
     rest = [e for e in errs if e is not first and not (e.get("type") == "missing" and tuple(e["loc"]) in twins)]
     more = f" (and {len(rest)} more problem(s))" if rest else ""
     return UserError(file, _loc(first["loc"]), text + more)
