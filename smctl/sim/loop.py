@@ -40,24 +40,6 @@ class RunResult:
     extra: dict = field(default_factory=dict)
 
 
-class _Progress:
-    """The run's progress, in ticks (:mod:`smctl._progress`): a bar where the command line draws one (on
-    a terminal) for a run expected to take more than a few seconds, whatever its number of ticks;
-    ``enabled=False``: never. ``poll`` (the controller's ``ticks_done``) tells the bar how far the run
-    is between the loop's own reports, which come every 16384 ticks only."""
-
-    def __init__(self, total, enabled, label="simulating", poll=None):
-        self._task = None if enabled is False else _progress.task(label, total, "ticks", poll)
-
-    def update(self, k):
-        if self._task is not None:
-            self._task.update(k)
-
-    def stop(self):
-        if self._task is not None:
-            self._task.close()
-
-
 def run(res, mcap_path, spec_text: str, progress: bool | None = None, writer: str = "auto",
         firmware: str = "python", start_time=None) -> RunResult:
     """Run a resolved spec, writing the MCAP log to ``mcap_path``.
@@ -136,7 +118,10 @@ def _run(res, io, spec_text, progress, wall0, fw, parts, start_time=None) -> Run
     T = T_ns / 1e9
     pump = EventPump(bus, host, t0, phase_ns, res.host_ns, ctl.set_now)
     busy0, frames0 = bus.busy_ns, io.frames
-    prog = _Progress(n, progress, f"simulating {spec.name}", ctl.ticks_done)
+    # the run's progress in ticks (smctl._progress: a bar where the command line draws one, for a run
+    # expected to take a few seconds; progress=False: never); ticks_done tells it how far the run is
+    # between the loop's own reports, which come every 16384 ticks only
+    prog = _progress.task(f"simulating {spec.name}", 0 if progress is False else n, "ticks", ctl.ticks_done)
     loop = fastpath.select(ctl) or ticks
     status, stop_k, message = "ok", n, ""
     try:
@@ -146,7 +131,7 @@ def _run(res, io, spec_text, progress, wall0, fw, parts, start_time=None) -> Run
         stop_k = ctl.ticks_done()
         message = f"interrupted at t = {stop_k * T:.6f} s"
     finally:
-        prog.stop()
+        prog.close()
         if message:
             event(t0 + stop_k * T_ns, 4 if status == "failed" else 3, message)
         bus.shutdown()
