@@ -221,17 +221,15 @@ def _table(topics: List[_Topic]):
 
 def _run_start(r: Run):
     """``(start_time text, datetime)`` of the run's wall-clock start (metadata ``smctl.run`` ->
-    ``start_time``), ``(None, None)`` when the log has none."""
-    text = r.meta.get("start_time")
-    if not text:
+    ``start_time``, read as the CAN exports read it: :func:`smctl.runlog.can_plugin.start_of`),
+    ``(None, None)`` when the log has none."""
+    from smctl.runlog.can_plugin import start_of
+    from smctl.runlog.contract import RUN_METADATA
+
+    start_ns, text, _note = start_of({RUN_METADATA: r.meta})
+    if text is None:
         return None, None
-    try:
-        d = _dt.datetime.fromisoformat(str(text).replace("Z", "+00:00"))
-    except ValueError:
-        return None, None
-    if d.utcoffset() is None:
-        return None, None
-    return str(text), d
+    return text, _dt.datetime(1970, 1, 1, tzinfo=_dt.timezone.utc) + _dt.timedelta(microseconds=start_ns // 1000)
 
 
 def _time_base(r: Run, start_text: Optional[str]) -> str:
