@@ -234,6 +234,17 @@ def parse_signal(name: str) -> Tuple[str, str]:
     return topic, fld
 
 
+def match_signal(pattern: str, name: str, topic: str = "") -> bool:
+    """Whether the shell-style ``pattern`` (:mod:`fnmatch`, case-sensitive) matches the signal ``name``
+    (``/axis0/plant.position`` or ``axis0/plant.position``) or its ``topic``; a leading ``/`` is ignored
+    on both sides. For `smctl export --signals` and compare's tolerance rules."""
+    import fnmatch
+
+    p = pattern.strip().lstrip("/")
+    return fnmatch.fnmatchcase(name.strip().lstrip("/"), p) or (
+        bool(topic) and fnmatch.fnmatchcase(topic.lstrip("/"), p))
+
+
 def split_signals(signals: Optional[Iterable[str]]) -> Optional[List[str]]:
     """``--signals`` values (each possibly comma-separated) as one list without repeats, in order;
     None for no signals."""

@@ -41,7 +41,6 @@ file, and an existing OUT only when the user named it. Bad input raises
 from __future__ import annotations
 
 import datetime as _dt
-import fnmatch
 import math
 import os
 import pathlib
@@ -52,12 +51,12 @@ from typing import Dict, Iterable, List, Optional, Sequence
 import numpy as np
 
 from smctl.analysis.export_formats import SIGNAL_FORMATS, check_output_path
-from smctl.analysis.run import Run, axis_topics, load_run, read_columns, split_signals
+from smctl.analysis.run import Run, axis_topics, load_run, match_signal, read_columns, split_signals
 from smctl.errors import UserError
 from smctl.runlog.contract import is_workspace, unit_of
 
 __all__ = ["SignalInfo", "SignalExport", "check_signal_path", "signal_name", "list_signals", "select_signals",
-           "read_signals", "export_signals", "match"]
+           "read_signals", "export_signals"]
 
 TIME = "time"  # log time, s
 EXP_TIME = "t"  # experiment time, s
@@ -99,13 +98,6 @@ def signal_name(topic: str, fld: str) -> str:
     return f"{topic.lstrip('/')}.{fld}"
 
 
-def match(pattern: str, name: str, topic: str = "") -> bool:
-    """Whether the shell-style ``pattern`` matches the signal ``name`` or its ``topic`` (leading ``/``
-    ignored on both sides; case-sensitive)."""
-    p = pattern.strip().lstrip("/")
-    return fnmatch.fnmatchcase(name.lstrip("/"), p) or (bool(topic) and fnmatch.fnmatchcase(topic.lstrip("/"), p))
-
-
 def _kind(v) -> Optional[str]:
     if isinstance(v, bool):
         return "bool"
@@ -139,12 +131,12 @@ def select_signals(r: Run, patterns: Optional[Iterable[str]] = None) -> List[Sig
     pats = split_signals(patterns)
     if not pats:
         return every
-    unmatched = [p for p in pats if not any(match(p, s.name, s.topic) for s in every)]
+    unmatched = [p for p in pats if not any(match_signal(p, s.name, s.topic) for s in every)]
     if unmatched:
         raise UserError(None, "--signals", f"expected patterns matching signals of {r.path}; "
                                            f"{', '.join(repr(p) for p in unmatched)} match none; the signals: "
                                            f"{', '.join(s.name for s in every)}")
-    return [s for s in every if any(match(p, s.name, s.topic) for p in pats)]
+    return [s for s in every if any(match_signal(p, s.name, s.topic) for p in pats)]
 
 
 # --------------------------------------------------------------------------- checks before anything is read

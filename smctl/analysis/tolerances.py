@@ -57,9 +57,9 @@ class ToleranceRule:
     index: int
 
     def matches(self, name: str) -> bool:
-        import fnmatch
+        from smctl.analysis.run import match_signal
 
-        return fnmatch.fnmatchcase(name.strip().lstrip("/"), self.pattern.strip().lstrip("/"))
+        return match_signal(self.pattern, name)
 
     def tolerance(self) -> Tolerance:
         return Tolerance(self.abs, self.rel, self.time, self.pattern, self.index)
