@@ -44,7 +44,7 @@ import datetime as _dt
 import math
 import os
 import pathlib
-import tempfile
+import secrets
 from dataclasses import asdict, dataclass, field
 from typing import Dict, Iterable, List, Optional, Sequence
 
@@ -349,8 +349,17 @@ def export_signals(run, out, patterns: Optional[Iterable[str]] = None) -> Signal
     start_text, start = _run_start(r)
     base = _time_base(r, start_text)
     parent = out.parent if str(out.parent) else pathlib.Path(".")
-    # the temporary file ends in the suffix (asammdf saves under the name with .mf4)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=f".part{suffix}", dir=parent)
+    # a new temporary file beside OUT (O_EXCL: never one that is there; mode 0666 less the umask, as
+    # open() makes a file), ending in the suffix (asammdf saves under the name with .mf4)
+    while True:
+        tmp = str(parent / f".{out.name}.{secrets.token_hex(4)}.part{suffix}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise UserError(out, None, f"cannot write: {exc.strerror or exc}") from None
     try:
         if suffix == ".csv":
             with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
@@ -363,7 +372,6 @@ def export_signals(run, out, patterns: Optional[Iterable[str]] = None) -> Signal
                 n = _write_mf4(tmp, r, topics, start, base)
             else:
                 n = _write_mat(tmp, r, topics, start_text, base)
-        os.chmod(tmp, 0o666 & ~_umask())  # as open() would have made it (mkstemp's file is 0600)
         os.replace(tmp, out)
     except OSError as exc:
         _remove(tmp)
@@ -374,12 +382,6 @@ def export_signals(run, out, patterns: Optional[Iterable[str]] = None) -> Signal
     return SignalExport(path=str(out), format=SIGNAL_FORMATS[suffix], signals=[s.name for s in signals],
                         topics=[t.topic for t in topics], samples=n, start_time=start_text, t0_ns=r.t0_ns,
                         units={s.name: s.unit for s in signals})
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 def _remove(path: str) -> None:
