@@ -59,19 +59,18 @@ class CsvWriter:
                "sender")
 
     def __init__(self, out, start_ns: int):
+        import csv
+
         self._f = open(out, "w", encoding="utf-8", newline="")
-        self._f.write(",".join(self.COLUMNS) + "\r\n")
+        self._row = csv.writer(self._f, lineterminator="\r\n").writerow
+        self._row(self.COLUMNS)
         self.start_ns = start_ns
 
     def write(self, t: int, m: dict, sent: bool) -> bool:
         ext = bool(m.get("is_extended"))
-        sender = str(m.get("sender") or "")
-        if any(c in sender for c in ',"\r\n'):
-            sender = '"' + sender.replace('"', '""') + '"'
-        self._f.write(
-            f"{_abs_text(self.start_ns + t)},{t},0x{m['id']:0{8 if ext else 3}X},{int(ext)},"
-            f"{int(bool(m.get('is_remote')))},{int(bool(m.get('is_error')))},{m.get('dlc', len(m['data']))},"
-            f"{bytes(m['data']).hex().upper()},{'Tx' if sent else 'Rx'},{sender}\r\n")
+        self._row((_abs_text(self.start_ns + t), t, f"0x{m['id']:0{8 if ext else 3}X}", int(ext),
+                   int(bool(m.get("is_remote"))), int(bool(m.get("is_error"))), m.get("dlc", len(m["data"])),
+                   bytes(m["data"]).hex().upper(), "Tx" if sent else "Rx", str(m.get("sender") or "")))
         return True
 
     def close(self) -> None:

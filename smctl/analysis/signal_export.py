@@ -40,6 +40,7 @@ file, and an existing OUT only when the user named it. Bad input raises
 
 from __future__ import annotations
 
+import csv
 import datetime as _dt
 import math
 import os
@@ -241,16 +242,10 @@ def _csv_cell_lists(col: np.ndarray) -> List[str]:
     return ["" if v != v else repr(v) for v in col.tolist()]  # NaN: an empty cell
 
 
-def _header_cell(text: str) -> str:
-    if any(c in text for c in ',"\r\n'):
-        return '"' + text.replace('"', '""') + '"'
-    return text
-
-
 def _write_csv(f, r: Run, topics: List[_Topic]) -> int:
     lt, cols = _table(topics)
     head = [f"{TIME} [s]", f"{EXP_TIME} [s]"] + [f"{s.name} [{s.unit or '-'}]" for s, _c in cols]
-    f.write(",".join(map(_header_cell, head)) + "\r\n")
+    csv.writer(f, lineterminator="\r\n").writerow(head)
     cells = [_csv_cell_lists(lt / 1e9), _csv_cell_lists((lt - r.t0_ns) / 1e9)]
     cells += [_csv_cell_lists(c) for _s, c in cols]
     rows = zip(*cells)
