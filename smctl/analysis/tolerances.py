@@ -27,7 +27,7 @@ from typing import List, Optional, Sequence
 
 from smctl.errors import UserError
 
-__all__ = ["KEYS", "Tolerance", "ToleranceRule", "load_tolerances", "parse_tolerances", "tolerance_for", "DEFAULT"]
+__all__ = ["KEYS", "Tolerance", "load_tolerances", "parse_tolerances", "tolerance_for", "DEFAULT"]
 
 #: the keys of one entry -> what they are
 KEYS = {"abs": "absolute tolerance, in the signal's unit", "rel": "relative tolerance, fraction of |A|",
@@ -39,7 +39,8 @@ DEFAULT = "default"
 
 @dataclass(frozen=True)
 class Tolerance:
-    """The tolerances applied to one signal, and where they come from."""
+    """The tolerances applied to a signal, and where they come from: a rule of the file (its pattern and
+    position) or the command line's default."""
 
     abs: float = 0.0
     rel: float = 0.0
@@ -47,43 +48,30 @@ class Tolerance:
     rule: str = DEFAULT  # the pattern that matched, or "default" (the command line's)
     index: Optional[int] = None  # the pattern's position in the file (0 first), None for the default
 
-
-@dataclass(frozen=True)
-class ToleranceRule:
-    pattern: str
-    abs: float
-    rel: float
-    time: float
-    index: int
+    @property
+    def pattern(self) -> str:
+        return self.rule
 
     def matches(self, name: str) -> bool:
+        """Whether this rule of the file applies to signal ``name`` (the default is no rule)."""
         from smctl.analysis.run import match_signal
 
-        return match_signal(self.pattern, name)
-
-    def tolerance(self) -> Tolerance:
-        return Tolerance(self.abs, self.rel, self.time, self.pattern, self.index)
+        return self.index is not None and match_signal(self.rule, name)
 
 
 def _number(file, where: str, v) -> float:
-    what = "expected a number >= 0"
-    if isinstance(v, bool) or v is None or isinstance(v, (list, dict)):
-        raise UserError(file, where, f"{what} ({KEYS[where.rpartition('.')[2]]}), got {v!r}")
-    if isinstance(v, str):
-        try:
-            x = float(v.strip())
-        except ValueError:
-            raise UserError(file, where, f"{what} ({KEYS[where.rpartition('.')[2]]}), got {v!r}") from None
-    elif isinstance(v, (int, float)):
-        x = float(v)
-    else:
-        raise UserError(file, where, f"{what} ({KEYS[where.rpartition('.')[2]]}), got {v!r}")
+    try:
+        if isinstance(v, bool):
+            raise TypeError
+        x = float(v.strip() if isinstance(v, str) else v)  # (YAML 1.1 reads 1e-6 as text)
+    except (TypeError, ValueError):
+        x = math.nan
     if not math.isfinite(x) or x < 0:
-        raise UserError(file, where, f"{what} ({KEYS[where.rpartition('.')[2]]}), got {v!r}")
+        raise UserError(file, where, f"expected a number >= 0 ({KEYS[where.rpartition('.')[2]]}), got {v!r}")
     return x
 
 
-def parse_tolerances(doc, file="tolerances") -> List[ToleranceRule]:
+def parse_tolerances(doc, file="tolerances") -> List[Tolerance]:
     """The rules of a loaded YAML document (see the module docstring); :class:`UserError` otherwise."""
     if doc is None:
         raise UserError(file, None, "expected a mapping of signal pattern -> {abs, rel, time}; the file is empty")
@@ -104,8 +92,8 @@ def parse_tolerances(doc, file="tolerances") -> List[ToleranceRule]:
                 raise UserError(file, f"{pattern}.{key}", f"expected one of {', '.join(KEYS)} "
                                                           f"({'; '.join(f'{k}: {v}' for k, v in KEYS.items())})")
             values[key] = _number(file, f"{pattern}.{key}", v)
-        rules.append(ToleranceRule(pattern.strip(), values.get("abs", 0.0), values.get("rel", 0.0),
-                                   values.get("time", 0.0), i))
+        rules.append(Tolerance(values.get("abs", 0.0), values.get("rel", 0.0), values.get("time", 0.0),
+                               pattern.strip(), i))
     return rules
 
 
@@ -134,7 +122,7 @@ def _loader():
     return Loader
 
 
-def load_tolerances(path) -> List[ToleranceRule]:
+def load_tolerances(path) -> List[Tolerance]:
     """The rules of a tolerance file; :class:`UserError` naming the file for anything that is not one."""
     import yaml
 
@@ -159,9 +147,6 @@ def load_tolerances(path) -> List[ToleranceRule]:
     return parse_tolerances(doc, p)
 
 
-def tolerance_for(name: str, rules: Sequence[ToleranceRule], default: Tolerance) -> Tolerance:
+def tolerance_for(name: str, rules: Sequence[Tolerance], default: Tolerance) -> Tolerance:
     """The tolerances of signal ``name`` (``/topic.field``): the first rule that matches, else ``default``."""
-    for rule in rules:
-        if rule.matches(name):
-            return rule.tolerance()
-    return default
+    return next((rule for rule in rules if rule.matches(name)), default)
