@@ -213,13 +213,14 @@ class ArmPlant:
         self.force = list(wall_forces(t + n * h, x, y, vx, vy)) if walls else [0.0, 0.0]
 
 
-def nominal_gains(spec):
+def nominal_gains(spec, masses=None):
     """Default nominal G*Bi per joint: ``KT_j (M^-1)_jj`` at the initial pose, the joint's own
     acceleration per ampere of its own current with the other joints' currents held (their effect is
     the coupling disturbance). ``KT_j / M_jj`` would leave out the coupling through the other joints'
-    inertia; docs/choices.md compares the two on the shipped arm."""
+    inertia; docs/choices.md compares the two on the shipped arm. ``masses``: the links' masses
+    instead of the spec's (:func:`mass_states`)."""
     p = spec.plant
-    model = ArmModel([l.length for l in p.links], [l.mass for l in p.links], p.rotor_inertia, p.gravity)
+    model = ArmModel([l.length for l in p.links], masses or [l.mass for l in p.links], p.rotor_inertia, p.gravity)
     M = model.mass_matrix(p.initial_position)
     n = len(M)
     gains = []
@@ -227,6 +228,19 @@ def nominal_gains(spec):
         e = [1.0 if k == j else 0.0 for k in range(n)]
         gains.append(kt * solve(M, e)[j])
     return gains
+
+
+def mass_states(plant):
+    """The links' masses after each scheduled mass change, in time order, with what the change is:
+    ``[(j, label, masses)]`` (``j`` the change's index in ``plant.mass_changes``; at the initial pose)."""
+    masses = [l.mass for l in plant.links]
+    out = []
+    for j, ch in sorted(enumerate(plant.mass_changes), key=lambda jc: jc[1].time):
+        if 0 <= ch.link < len(masses):
+            masses[ch.link] = ch.mass
+            out.append((j, f"after the mass change at {ch.time:g} s (link {ch.link}: {ch.mass:g} kg, at the "
+                           "initial pose)", list(masses)))
+    return out
 
 
 def build(spec):

@@ -89,14 +89,11 @@ def true_gains(spec: Spec):
     """The plant's true G*Bi per axis at t = 0 and after each scheduled mass change (an arm's
     ``KT_j (M^-1)_jj`` at the initial pose with the masses then): ``[(label, field, [gain per axis])]``."""
     out = [("", "plant.gain" if spec.plant.kind == "second_order" else None, plants.nominal_gains(spec))]
-    changes = sorted(getattr(spec.plant, "mass_changes", None) or [], key=lambda m: m.time)
-    if changes:
-        later = spec.model_copy(deep=True)
-        for j, ch in enumerate(changes):
-            if 0 <= ch.link < len(later.plant.links):
-                later.plant.links[ch.link].mass = ch.mass
-                out.append((f"after the mass change at {ch.time:g} s (link {ch.link}: {ch.mass:g} kg, at the "
-                            "initial pose)", f"plant.mass_changes.{j}", plants.nominal_gains(later)))
+    if spec.plant.kind == "arm":
+        from smctl.plants import arm
+
+        out += [(label, f"plant.mass_changes.{j}", arm.nominal_gains(spec, masses))
+                for j, label, masses in arm.mass_states(spec.plant)]
     return out
 
 

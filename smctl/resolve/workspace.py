@@ -14,6 +14,7 @@ from firmware_model.params import CompileError, WsDesign, compile_workspace
 
 from smctl.bus.bits import worst_case_bits
 from smctl.errors import UserError
+from smctl.plants.arm import mass_states
 from smctl.plants.arm_model import Arm2
 from smctl.resolve import robust
 from smctl.resolve.reference import check_reference_range
@@ -77,13 +78,8 @@ def workspace_gain_ratios(spec: Spec):
     q0 = p.initial_position
     M_n = nominal_mass_matrix(spec)
     lengths = [l.length for l in p.links]
-    masses = [l.mass for l in p.links]
-    states = [("", "workspace.controller.nominal_masses", list(masses))]
-    for j, ch in enumerate(sorted(p.mass_changes, key=lambda m: m.time)):
-        if 0 <= ch.link < len(masses):
-            masses[ch.link] = ch.mass
-            states.append((f"after the mass change at {ch.time:g} s (link {ch.link}: {ch.mass:g} kg; at the "
-                           "initial pose)", f"plant.mass_changes.{j}", list(masses)))
+    states = [("", "workspace.controller.nominal_masses", [l.mass for l in p.links])]
+    states += [(label, f"plant.mass_changes.{j}", masses) for j, label, masses in mass_states(p)]
     out = []
     for label, fld, ms in states:
         model = Arm2(lengths, ms, p.rotor_inertia, p.gravity)
