@@ -60,20 +60,13 @@ def impedance_damping(spec: Spec):
     return tuple(d.damping if d.mode == "impedance" else 0.0 for d in spec.workspace.directions)
 
 
-def _inv2(M):
-    det = M[0][0] * M[1][1] - M[0][1] * M[1][0]
-    return [[M[1][1] / det, -M[0][1] / det], [-M[1][0] / det, M[0][0] / det]]
-
-
-def _mul2(A, B):
-    return [[sum(A[i][k] * B[k][j] for k in range(2)) for j in range(2)] for i in range(2)]
-
-
 def workspace_gain_ratios(spec: Spec):
     """The arm's true/nominal work-space gain per direction, ``diag(Jaco M^-1 M_n Jaco^-1)`` at the
     initial pose: at t = 0 (the plant's masses) and after each scheduled mass change
     (``[(label, field, (rx, ry), matrix)]``). The coupling between the directions (the off-diagonal
     terms) is left out of the per-direction loops."""
+    import numpy as np
+
     p = spec.plant
     q0 = p.initial_position
     M_n = nominal_mass_matrix(spec)
@@ -84,8 +77,8 @@ def workspace_gain_ratios(spec: Spec):
     for label, fld, ms in states:
         model = Arm2(lengths, ms, p.rotor_inertia, p.gravity)
         J = model.jacobian(q0)
-        R = _mul2(_mul2(J, _inv2(model.mass_matrix(q0))), _mul2(M_n, _inv2(J)))
-        out.append((label, fld, (R[0][0], R[1][1]), R))
+        R = np.array(J) @ np.linalg.solve(np.array(model.mass_matrix(q0)), np.array(M_n)) @ np.linalg.inv(J)
+        out.append((label, fld, (float(R[0, 0]), float(R[1, 1])), R.tolist()))
     return out
 
 
