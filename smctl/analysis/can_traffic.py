@@ -114,7 +114,7 @@ def open_can_run(run) -> CanRun:
     if FRAMES_TOPIC not in log.topics():
         where = "the readable part of this log" if log.truncated else "this log"
         notes.append(f"warning: {log.path}: no {FRAMES_TOPIC} topic in {where}")
-    db, source = _load_db(attachments, log.path, notes)
+    db, source, dbc = _load_db(attachments, log.path, notes)
     bit_ns = bit_ns_of(meta)
     if bit_ns is None and FRAMES_TOPIC in log.topics():
         notes.append(
@@ -129,26 +129,25 @@ def open_can_run(run) -> CanRun:
     start_ns, start_time, note = start_of(meta)
     if note and FRAMES_TOPIC in log.topics():
         notes.append(f"note: {log.path}: {note}")
-    from smctl.bus.dbc import DBC_NAME, dbc_text
-
-    dbc = attachments[DBC_NAME] if source.startswith("attachment") else dbc_text().encode()
     return CanRun(path=log.path, log=log, db=db, dbc_source=source, bit_ns=bit_ns, t0_ns=t0, notes=notes,
                   start_ns=start_ns, start_time=start_time, dbc=dbc)
 
 
 def _load_db(attachments: Dict[str, bytes], path, notes):
+    """(the database, where it comes from, its DBC text as bytes): the run's attachment, else the packaged DBC."""
     import cantools
 
-    from smctl.bus.dbc import DBC_NAME, load_dbc
+    from smctl.bus.dbc import DBC_NAME, dbc_text, load_dbc
 
     data = attachments.get(DBC_NAME)
     if data is not None:
         try:
-            return cantools.database.load_string(data.decode(), database_format="dbc"), f"attachment {DBC_NAME}"
+            db = cantools.database.load_string(data.decode(), database_format="dbc")
+            return db, f"attachment {DBC_NAME}", data
         except Exception as exc:  # a damaged attachment: say so, use the packaged DBC
             notes.append(f"warning: {path}: attachment {DBC_NAME} is not a valid DBC ({exc}); "
                          "using the packaged one")
-    return load_dbc(), f"packaged {DBC_NAME}"
+    return load_dbc(), f"packaged {DBC_NAME}", dbc_text().encode()
 
 
 def parse_can_id(text: str) -> int:
