@@ -12,9 +12,9 @@ from smctl.cli import console, flag, user_errors
 
 def _shipped_names(incomplete: str):
     """Shell completion of ``--from``: the shipped specs' names."""
-    from smctl.spec.shipped import shipped
+    from smctl.spec.shipped import names
 
-    return [s.name for s in shipped() if s.name.startswith(incomplete)]
+    return [n for n in names() if n.startswith(incomplete)]
 
 
 def experiments():

@@ -55,26 +55,32 @@ class Shipped:
     base: str = ""  # a sweep's base experiment (a file name beside it)
 
 
+def names() -> List[str]:
+    """The names of the shipped specs (their files' stems), without reading them (shell completion)."""
+    return [p.stem for p in sorted(folder().glob("*.yaml"))]
+
+
+def _read(p: pathlib.Path) -> Shipped:
+    data = yaml.safe_load(p.read_text()) or {}
+    kind = "sweep" if is_sweep_data(data) else "experiment"
+    return Shipped(p.stem, kind, str(data.get("description", "")), p,
+                   str(data.get("base", "")) if kind == "sweep" else "")
+
+
 def shipped() -> List[Shipped]:
     """Every shipped spec, by name."""
-    out = []
-    for p in sorted(folder().glob("*.yaml")):
-        data = yaml.safe_load(p.read_text()) or {}
-        kind = "sweep" if is_sweep_data(data) else "experiment"
-        out.append(Shipped(p.stem, kind, str(data.get("description", "")), p,
-                           str(data.get("base", "")) if kind == "sweep" else ""))
-    return out
+    return [_read(p) for p in sorted(folder().glob("*.yaml"))]
 
 
 def find(name: str, option: str = "--from") -> Shipped:
     """The shipped spec called ``name`` (with or without ``.yaml``); UserError naming ``option`` otherwise."""
-    specs = {s.name: s for s in shipped()}
+    known = names()
     key = name[:-5] if name.endswith(".yaml") else name
-    if key in specs:
-        return specs[key]
-    close = difflib.get_close_matches(key, list(specs), n=1, cutoff=0.6)
+    if key in known:
+        return _read(folder() / f"{key}.yaml")
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
     hint = f"; did you mean '{close[0]}'?" if close else ""
-    raise UserError(None, option, f"expected the name of a shipped spec ({', '.join(specs)}), got {name!r}{hint}")
+    raise UserError(None, option, f"expected the name of a shipped spec ({', '.join(known)}), got {name!r}{hint}")
 
 
 def schema_path(kind: str) -> pathlib.Path:
