@@ -86,6 +86,14 @@ def test_plot_default_output_is_beside_run_mcap(small_run, tmp_path):
     png_size(run_dir / "plot.png")
 
 
+
+def test_plot_to_a_name_that_is_not_png_is_bad_input(small_run, tmp_path):
+    """The picture is a PNG: a .jpg name would hold PNG bytes (issue 11 review)."""
+    for name in ("x.jpg", "x.pdf", "x"):
+        res = invoke(small_run, "-o", tmp_path / name)
+        assert res.exit_code == 2 and "expected a file name ending in .png" in res.output, res.output
+        assert not (tmp_path / name).exists()
+
 def test_plot_signals(small_run, tmp_path):
     out = tmp_path / "sig.png"
     res = invoke(small_run, "--signals", "/axis0/plant.position", "--signals", "/axis0/fixed.iref,/axis0/float.iref",

@@ -65,6 +65,9 @@ def plot_run(run, out_png, signals: Optional[Iterable[str]] = None) -> pathlib.P
     the PNG's ``smctl.layout`` text chunk. Raises :class:`UserError` for an unreadable run or an
     unknown signal.
     """
+    if pathlib.Path(out_png).suffix.lower() != ".png":
+        raise UserError(out_png, None, "expected a file name ending in .png (the plot is a PNG, its layout in "
+                                       f"a text chunk); got the suffix {pathlib.Path(out_png).suffix or '(none)'!r}")
     r = run if isinstance(run, Run) else load_run(run)
     names = split_signals(signals)
     layout = "signals" if names else layout_of(r)
