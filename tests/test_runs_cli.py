@@ -199,3 +199,26 @@ def test_out_naming_a_directory_of_runs_gets_a_fresh_run_inside(lab, tmp_path, m
     fresh = [p for p in runs.iterdir() if p.name != "first"]
     assert len(fresh) == 1 and (fresh[0] / "run.mcap").exists()
     assert sorted(p.name for p in (runs / "first").iterdir()) == sorted(p.name for p in made[0].iterdir())
+
+
+def test_runs_of_an_arm_show_the_worst_joint_and_name_it(tmp_path, monkeypatch):
+    """fig3_step's step is on joint 2 and its largest fixed/float difference on joint 3: `smctl runs`
+    shows each headline figure of the joint where it is largest, named, not joint 1's (issue 11 review)."""
+    monkeypatch.chdir(tmp_path)
+    data = yaml.safe_load((EXP / "fig3_step.yaml").read_text())
+    data["duration"] = 0.9
+    data["metrics"]["late_start"] = 0.8
+    data.pop("assertions", None)
+    spec = tmp_path / "fig3_short.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    r = runner.invoke(app, ["run", str(spec), "--out", "results/fig3_short/run"])
+    assert r.exit_code in (0, 1), r.output
+    axes = json.loads((tmp_path / "results/fig3_short/run/summary.json").read_text())["metrics"]["axes"]
+    r = runner.invoke(app, ["runs", "--json"])
+    assert r.exit_code == 0, r.output
+    (row,) = json.loads(r.stdout)
+    for k in ("late_error_max", "control_hf_rms", "fixed_float_max_lsb"):
+        worst = max(range(len(axes)), key=lambda i: axes[i][k])
+        assert row["metrics"][k] == axes[worst][k] and row["metrics_axis"][k] == f"joint {worst + 1}"
+    table = runner.invoke(app, ["runs"], terminal_width=250).output
+    assert f"({row['metrics_axis']['fixed_float_max_lsb']})" in table, table

@@ -468,7 +468,8 @@ def print_run_list(console, runs, results, limit, spec=None) -> None:
     for r in shown:
         law = f"{r.law} on {r.controller}" if r.law and r.controller else (r.law or "")
         held = f"{r.assertions[0]}/{r.assertions[1]}" if r.assertions else ""
-        heads = ", ".join(f"{_HEADLINE_LABELS.get(k, k)} {val(r.metrics, k)}" for k in r.metrics)
+        heads = ", ".join(f"{_HEADLINE_LABELS.get(k, k)} {val(r.metrics, k)}"
+                          + (f" ({r.metrics_axis[k]})" if k in r.metrics_axis else "") for k in r.metrics)
         table.add_row(r.started.strftime("%Y-%m-%d %H:%M:%S"), r.spec, law, r.status, held, heads, str(r.dir))
     console.print(table)
     if len(shown) < len(runs):

@@ -125,14 +125,16 @@ class RunEntry:
     law: Optional[str] = None
     kind: str = "joint"  # the controller kind (workspace for a work-space run)
     assertions: Optional[Tuple[int, int]] = None  # (held, checked)
-    metrics: Dict[str, object] = field(default_factory=dict)  # the kind's HEADLINE metrics
+    metrics: Dict[str, object] = field(default_factory=dict)  # the kind's HEADLINE metrics (the worst axis's)
+    metrics_axis: Dict[str, str] = field(default_factory=dict)  # of a run of several axes: whose each one is
 
     def to_dict(self) -> dict:
         return {"dir": str(self.dir), "spec": self.spec, "time": self.started.strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
                 "status": self.status, "controller": self.controller, "law": self.law, "kind": self.kind,
                 "assertions": list(self.assertions) if self.assertions is not None else None,
                 "metrics": {k: None if isinstance(v, float) and not math.isfinite(v) else v
-                            for k, v in self.metrics.items()}}  # (JSON has no NaN)
+                            for k, v in self.metrics.items()},  # (JSON has no NaN)
+                "metrics_axis": dict(self.metrics_axis)}
 
 
 def _entry(d: pathlib.Path) -> RunEntry:
@@ -153,8 +155,26 @@ def _entry(d: pathlib.Path) -> RunEntry:
     law = summary.get("law")
     kind = "workspace" if law == "workspace" else "joint"
     m = summary.get("metrics") or {}
+    heads, where = _headline(m, kind)
     return RunEntry(d, str(summary.get("spec") or guess), started(d), status, summary.get("controller"), law, kind,
-                    (held, len(checked)), {k: m[k] for k in HEADLINE[kind] if k in m})
+                    (held, len(checked)), heads, where)
+
+
+def _headline(m: dict, kind: str):
+    """The kind's HEADLINE metrics of a summary's ``metrics``: for a run of several joints (``axes``) the
+    largest over them and which joint it is (``joint 2``); else the run's own."""
+    axes = m.get("axes")
+    if kind != "joint" or not isinstance(axes, list) or len(axes) < 2 or not all(isinstance(a, dict) for a in axes):
+        return {k: m[k] for k in HEADLINE[kind] if k in m}, {}
+    heads, where = {}, {}
+    for k in HEADLINE[kind]:
+        vals = [(a[k], i) for i, a in enumerate(axes) if isinstance(a.get(k), (int, float)) and a[k] == a[k]]
+        if vals:
+            v, i = max(vals)
+            heads[k], where[k] = v, f"joint {i + 1}"
+        elif any(k in a for a in axes):
+            heads[k] = axes[0].get(k)
+    return heads, where
 
 
 def list_runs(base=RESULTS, spec: Optional[str] = None) -> List[RunEntry]:
