@@ -691,3 +691,33 @@ def test_missing_and_non_mcap_inputs(app, tmp_path, command):
         assert res.stderr.startswith("error: ") and str(path) in res.stderr
         assert "Traceback" not in res.output
     assert not (tmp_path / "out.asc").exists()
+
+
+def test_one_drive_of_several_sees_only_its_own_frames_as_tx(app, tmp_path):
+    """A logger on one drive of a three-drive bus (fig3_step, node ids 5-7): --node drive6 marks Tx
+    the frames drive 6 sent (sender drive, node id 6 in the ID: ``id >> 5``), everything else Rx, the
+    host's frames to drive 6 included (issue 11 review: --node drive marked every drive's frames Tx)."""
+    import yaml
+
+    from conftest import EXPERIMENTS
+
+    data = yaml.safe_load((EXPERIMENTS / "fig3_step.yaml").read_text())
+    data.update(duration=0.6)
+    data["metrics"]["late_start"] = 0.55
+    data.pop("assertions", None)
+    spec = tmp_path / "arm.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    r = runner.invoke(app, ["run", str(spec), "--out", str(tmp_path / "run")])
+    assert r.exit_code in (0, 1), r.output
+    frames = raw_frames(tmp_path / "run" / "run.mcap")
+    mine = [m["sender"] == "drive" and m["id"] >> 5 == 6 for _t, m in frames]
+    assert 0 < sum(mine) < sum(m["sender"] == "drive" for _t, m in frames)  # (other drives talk too)
+    res = invoke(app, "dump", tmp_path / "run", "--node", "drive6")
+    assert res.exit_code == 0, res.output
+    back = list(can.io.CanutilsLogReader(io.StringIO(res.stdout)))
+    assert [not b.is_rx for b in back] == mine
+    out = tmp_path / "frames.asc"
+    assert invoke(app, "export", tmp_path / "run", out, "--node", "drive6").exit_code == 0
+    assert [not b.is_rx for b in can.ASCReader(str(out)) if not b.is_error_frame] == mine
+    bad = invoke(app, "dump", tmp_path / "run", "--node", "drive9")
+    assert bad.exit_code == 2 and "drive5" in bad.stderr

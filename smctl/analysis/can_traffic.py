@@ -50,7 +50,7 @@ from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple
 from smctl.analysis.candump import CAN_ERR_MASK, CHANNEL, DECODED_PREFIX, candump_line
 from smctl.analysis.export_formats import EXPORT_FORMATS, check_output_path
 from smctl.errors import UserError
-from smctl.runlog.can_plugin import DEFAULT_NODE, FRAMES_TOPIC, bit_ns_of, check_node, start_of
+from smctl.runlog.can_plugin import DEFAULT_NODE, FRAMES_TOPIC, bit_ns_of, check_node, start_of, tx_of
 from smctl.runlog.mcap.reader import RunLog, RunLogError, open_run
 
 __all__ = [
@@ -350,7 +350,7 @@ def select_frames(
 def format_candump(run: CanRun, t_ns: int, m: dict, node: str = DEFAULT_NODE, channel: str = CHANNEL) -> str:
     """The ``candump -L -x`` line of a frame logged at ``t_ns`` (log time) in ``run``:
     ``(1714566896.789188) can0 0A9#0000000000020000 R`` (:func:`smctl.analysis.candump.candump_line`)."""
-    return candump_line(run.start_ns + t_ns, m, m.get("sender") == node, channel)
+    return candump_line(run.start_ns + t_ns, m, tx_of(node)(m), channel)
 
 
 class SignalText:
@@ -404,9 +404,9 @@ def dump_lines(
 ) -> Iterator[str]:
     """Text of ``can dump`` (lines ending in newline), streamed frame by frame: one ``candump -L -x``
     line per frame (:mod:`smctl.analysis.candump`), Tx for the frames ``node`` sent."""
-    start = run.start_ns
+    start, is_tx = run.start_ns, tx_of(node)
     for t, m in select_frames(run, ids, start_ns, end_ns):
-        yield candump_line(start + t, m, m.get("sender") == node, channel) + "\n"
+        yield candump_line(start + t, m, is_tx(m), channel) + "\n"
 
 
 def dump_decoded(
@@ -426,9 +426,9 @@ def dump_decoded(
     :func:`write_pairs`.
     """
     text = SignalText(run.db)
-    start = run.start_ns
+    start, is_tx = run.start_ns, tx_of(node)
     for t, m in select_frames(run, ids, start_ns, end_ns):
-        yield (candump_line(start + t, m, m.get("sender") == node, channel) + "\n",
+        yield (candump_line(start + t, m, is_tx(m), channel) + "\n",
                f"{DECODED_PREFIX}{text(m)}\n")
 
 
@@ -639,10 +639,11 @@ def export(run: CanRun, out, node: str = DEFAULT_NODE) -> ExportResult:
     except OSError as exc:
         raise UserError(out, None, f"cannot write: {exc.strerror or exc}") from None
     n = dropped = 0
+    is_tx = tx_of(node)
     try:
         write = writer.write
         for _topic, t, m in run.log.messages(FRAMES_TOPIC):
-            if write(t, m, m.get("sender") == node):
+            if write(t, m, is_tx(m)):
                 n += 1
             else:
                 dropped += 1

@@ -20,7 +20,7 @@ can_app = typer.Typer(name="can", no_args_is_help=True, add_completion=False,
                            "timing statistics, export to " + "/".join(EXPORT_FORMATS) + ".")
 RUN_HELP = "run directory or its run.mcap (a file cut short by a crash is read up to the cut)"
 NODE_HELP = ("the node whose point of view sets the direction: its frames are Tx, the others Rx "
-             "(host or drive)")
+             "(host; drive: every drive; drive5, drive6, drive7: the drive of that node id, axis 0-2)")
 
 
 def _open(run):

@@ -51,7 +51,7 @@ from smctl.runlog.contract import CAN_METADATA, FRAMES_TOPIC, RUN_METADATA
 from smctl.runlog.logger import McapLogger
 from smctl.runlog.mcap.reader import RunLogError, open_run
 
-__all__ = ["McapReader", "McapWriter", "FRAMES_TOPIC", "NODES", "frame_message", "bit_ns_of", "start_of",
+__all__ = ["McapReader", "McapWriter", "FRAMES_TOPIC", "NODES", "VIEWPOINTS", "tx_of", "frame_message", "bit_ns_of", "start_of",
            "check_node"]
 
 log = logging.getLogger("smctl.runlog.can_plugin")
@@ -60,6 +60,9 @@ DEFAULT_CHANNEL = "can0"
 #: the bus nodes a run's frames name as their ``sender`` (smctl.sim.runio opens the bus with these)
 NODES = ("host", "drive")
 DEFAULT_NODE = "host"
+#: one drive of several (``drive5``: the drive of node id 5, axis 0; IDs ``node_id << 5 | cmd``)
+DRIVE_IDS = (5, 6, 7)
+VIEWPOINTS = NODES + tuple(f"drive{n}" for n in DRIVE_IDS)
 
 
 def _path_of(file) -> str:
@@ -73,10 +76,21 @@ def _path_of(file) -> str:
     )
 
 
+def tx_of(node: str):
+    """``is_tx(record)``: whether a ``/can/frames`` record was sent by ``node`` (:data:`VIEWPOINTS`):
+    ``host``, ``drive`` (any drive) or one drive, ``drive5`` .. ``drive7``, whose frames are the
+    drive's with its node id in the ID (the host's frames to it carry that id too, and stay Rx)."""
+    if node.startswith("drive") and node != "drive":
+        nid = int(node[5:])
+        return lambda m: m.get("sender") == "drive" and (m.get("id", 0) >> 5) == nid
+    return lambda m: m.get("sender") == node
+
+
 def frame_message(t_ns: int, m: dict, channel: Any = DEFAULT_CHANNEL, start_ns: int = 0,
-                  node: str = DEFAULT_NODE) -> Message:
+                  node: str = DEFAULT_NODE, is_tx=None) -> Message:
     """The :class:`can.Message` of one ``/can/frames`` record logged at ``t_ns``: at ``start_ns + t_ns``
-    (ns since 1970), sent (``is_rx`` False) when ``node`` is its sender."""
+    (ns since 1970), sent (``is_rx`` False) when ``node`` is its sender (``is_tx``: :func:`tx_of`'s
+    predicate, if the caller has one)."""
     data = m.get("data") or ()
     return Message(
         timestamp=(start_ns + t_ns) / 1e9,
@@ -84,7 +98,7 @@ def frame_message(t_ns: int, m: dict, channel: Any = DEFAULT_CHANNEL, start_ns: 
         is_extended_id=bool(m.get("is_extended", False)),
         is_remote_frame=bool(m.get("is_remote", False)),
         is_error_frame=bool(m.get("is_error", False)),
-        is_rx=m.get("sender") != node,
+        is_rx=not (is_tx(m) if is_tx is not None else m.get("sender") == node),
         dlc=m.get("dlc", len(data)),
         data=bytes(data),
         channel=channel,
@@ -93,9 +107,10 @@ def frame_message(t_ns: int, m: dict, channel: Any = DEFAULT_CHANNEL, start_ns: 
 
 
 def check_node(node: str) -> str:
-    """``node`` if it is one of :data:`NODES`; ValueError otherwise."""
-    if node not in NODES:
-        raise ValueError(f"expected one of {', '.join(NODES)} (the node whose frames are Tx), got {node!r}")
+    """``node`` if it is one of :data:`VIEWPOINTS`; ValueError otherwise."""
+    if node not in VIEWPOINTS:
+        raise ValueError(f"expected one of {', '.join(VIEWPOINTS)} (the node whose frames are Tx; drive: every "
+                         f"drive, drive5..drive7: the drive of that node id), got {node!r}")
     return node
 
 
@@ -154,7 +169,8 @@ class McapReader(MessageReader):
 
     :param file: the ``.mcap`` file (or a run directory containing ``run.mcap``)
     :param channel: the ``channel`` given to every message (default "can0")
-    :param node: the node whose frames are sent (``is_rx`` False): "host" (default) or "drive"
+    :param node: the node whose frames are sent (``is_rx`` False): "host" (default), "drive" (every
+        drive) or one drive, "drive5" .. "drive7"
     :raises ValueError: the file is missing or not an MCAP file (message names it), or an unknown node
     """
 
@@ -178,9 +194,9 @@ class McapReader(MessageReader):
             )
 
     def __iter__(self) -> Iterator[Message]:
-        channel, start, node = self.channel, self.start_ns, self.node
+        channel, start, node, is_tx = self.channel, self.start_ns, self.node, tx_of(self.node)
         for _topic, t, m in self._log.messages(FRAMES_TOPIC):
-            yield frame_message(t, m, channel, start, node)
+            yield frame_message(t, m, channel, start, node, is_tx)
 
     def stop(self) -> None:  # nothing is kept open between reads
         pass
